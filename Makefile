@@ -16,7 +16,7 @@ CASE ?= cases/f16_spice
 OUT  ?=
 ARGS ?=
 
-.PHONY: all run test constraints fmus bench bench-campaign bench-probabilistic stress-foreign case freedrop campaign montecarlo boundary cts tune examples contract-doc reference-check clean venv help
+.PHONY: all run test constraints pyc fmus bench bench-campaign bench-probabilistic stress-foreign case freedrop campaign montecarlo boundary cts tune examples contract-doc reference-check clean venv help
 all: run
 
 help:
@@ -57,79 +57,86 @@ constraints:
 	  $(VPY) -m pip freeze --exclude-editable --disable-pip-version-check | grep -iv '^storesep=='; } > constraints.txt.new
 	mv constraints.txt.new constraints.txt
 
+# the package's bytecode, written now: an environment with PYTHONDONTWRITEBYTECODE set would
+# otherwise compile every module in every process (0.07-0.1 s of each run and campaign worker);
+# compileall skips what is up to date
+pyc: $(STAMP)
+	@$(VPY) -m compileall -q -j 0 orchestrator fmus >/dev/null
+
 fmus: $(FMUS)
 fmus/%.fmu: modelica/%.mo $(BUILD_IN) | $(STAMP)
 	$(VPY) -m fmus.build $<
 
-run: $(STAMP) $(FMUS)
+run: $(STAMP) $(FMUS) pyc
 	$(VPY) -m orchestrator run $(CASE) $(if $(OUT),--out $(OUT)) $(ARGS)
 
 # any case, any condition, optionally other FMUs:
 #   make case CASE=cases/eglin_wpfs ARGS="--mach 0.9" STORE_FMU=path.fmu EJECTOR_FMU=path.fmu
 STORE_FMU ?=
 EJECTOR_FMU ?=
-case: $(STAMP) $(FMUS)
+case: $(STAMP) $(FMUS) pyc
 	$(VPY) -m orchestrator run $(CASE) $(if $(OUT),--out $(OUT)) $(if $(STORE_FMU),--store-fmu $(STORE_FMU)) $(if $(EJECTOR_FMU),--ejector-fmu $(EJECTOR_FMU)) $(ARGS)
 
-freedrop: $(STAMP) $(FMUS)
+freedrop: $(STAMP) $(FMUS) pyc
 	$(VPY) -m orchestrator freedrop --out runs/freedrop
 
 # the whole SPICE campaign: envelope, stage 1 (Table 1), stage 2 (Table 2), superposition, report
 WORKERS ?=
-campaign: $(STAMP) $(FMUS)
+campaign: $(STAMP) $(FMUS) pyc
 	$(VPY) -m orchestrator campaign $(CASE) --out runs/campaign $(if $(WORKERS),--workers $(WORKERS)) $(if $(STORE_FMU),--store-fmu $(STORE_FMU)) $(if $(EJECTOR_FMU),--ejector-fmu $(EJECTOR_FMU)) $(ARGS)
 
 # Monte Carlo at the case's [nominal] point (every tolerance of tolerances.toml at once), the Sobol
 # indices beside the one-at-a-time ranking; ARGS e.g. "--samples 4096 --subset 500 --span S2"
-montecarlo: $(STAMP) $(FMUS)
+montecarlo: $(STAMP) $(FMUS) pyc
 	$(VPY) -m orchestrator montecarlo $(CASE) --out runs/montecarlo $(if $(WORKERS),--workers $(WORKERS)) $(ARGS)
 
 # the Mach x altitude boundary where the nominal d_min is 3 in, tank configuration, span S2
-boundary: $(STAMP) $(FMUS)
+boundary: $(STAMP) $(FMUS) pyc
 	$(VPY) -m orchestrator boundary $(CASE) --configuration tank --span S2 --mach-range 0.8 1.2 --altitude-range 0 30000 --out runs/boundary $(if $(WORKERS),--workers $(WORKERS)) $(ARGS)
 
 # CTS vs simulation (paper Figs. 6-9): an erroneous (S1) and a correct (S2) CTS warning
-cts: $(STAMP) $(FMUS)
+cts: $(STAMP) $(FMUS) pyc
 	$(VPY) -m orchestrator cts cases/f16_spice --trajectory cases/f16_spice/cts/cts_tank_S1_M095_8000ft.csv --carriage cases/f16_spice/cts/carriage_cts_tank_S1_X4.csv --out runs/cts_S1
 	$(VPY) -m orchestrator cts cases/f16_spice --trajectory cases/f16_spice/cts/cts_tank_S2_M095_8000ft.csv --carriage cases/f16_spice/cts/carriage_cts_tank_S2_X4.csv --out runs/cts_S2
 
 # fit aero deltas and ejection efficiency to a measured release
-tune: $(STAMP) $(FMUS)
+tune: $(STAMP) $(FMUS) pyc
 	$(VPY) -m orchestrator tune cases/f16_spice --spec cases/f16_spice/flight_test/tuning.toml --out runs/tune
 
 # regenerate the synthetic CTS and flight-test example files after changing the data
-examples: $(STAMP) $(FMUS)
+examples: $(STAMP) $(FMUS) pyc
 	$(VPY) cases/f16_spice/cts/make_example.py
 	$(VPY) cases/f16_spice/flight_test/make_example.py
 
 contract-doc: $(STAMP)
 	$(VPY) -m orchestrator fmu-contract
 
-test: $(STAMP) $(FMUS)
+test: $(STAMP) $(FMUS) pyc
 	$(VPY) -m pytest -q
 
 # the SPICE nominal d_min, the Eglin history and the 420-release campaign table, to the last digit
-reference-check: $(STAMP) $(FMUS)
+reference-check: $(STAMP) $(FMUS) pyc
 	$(VPY) tests/reference/reference_results.py --check
 
-bench: $(STAMP) $(FMUS)
+bench: $(STAMP) $(FMUS) pyc
 	$(VPY) benchmarks/bench_fmu.py
 	$(VPY) benchmarks/bench_aero.py
 	$(VPY) benchmarks/bench_clearance.py
 	$(VPY) benchmarks/bench_release.py
 	$(VPY) benchmarks/bench_peers.py
 
-bench-campaign: $(STAMP) $(FMUS)
+bench-campaign: $(STAMP) $(FMUS) pyc
 	$(VPY) benchmarks/bench_campaign.py
 
 # many CLI releases with pythonfmu-built ejectors, each in its own process: every exit code as expected
-stress-foreign: $(STAMP) $(FMUS)
+stress-foreign: $(STAMP) $(FMUS) pyc
 	$(VPY) benchmarks/stress_foreign_fmu.py $(ARGS)
 
 # subset simulation against plain Monte Carlo at p ~ 1e-2; the boundary search against a dense grid
-bench-probabilistic: $(STAMP) $(FMUS)
+bench-probabilistic: $(STAMP) $(FMUS) pyc
 	$(VPY) benchmarks/bench_rare_event.py
 	$(VPY) benchmarks/bench_boundary.py
 
 clean:
 	rm -rf fmus/build fmus/*.fmu runs .pytest_cache
+	find orchestrator fmus tests benchmarks -name __pycache__ -prune -exec rm -rf {} +

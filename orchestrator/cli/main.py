@@ -11,7 +11,10 @@ matplotlib), and ``--help`` and ``--version`` load nothing of the package but th
 from __future__ import annotations
 
 import argparse
+import atexit
+import os
 import sys
+import threading
 
 from ..core import provenance
 from ..core.errors import EXIT_CODES, EXIT_SIMULATION, EXIT_USAGE, InputError, SimulationError
@@ -352,4 +355,25 @@ def main(argv=None) -> int:
         provenance.set_command([])  # a later library call in this process is not this command's
 
 
-__all__ = ["main", "build_parser", "DEFAULT_CASE"]
+def console_main() -> None:
+    """``storesep`` and ``python -m orchestrator``: ``main()``, then the process ends at once.
+
+    Everything a command writes is complete when ``main`` returns (files are written whole and
+    closed, pools and clients closed); what is left is the interpreter's teardown, which frees
+    every module and object one by one: 0.1-0.2 s after a release, measured, for nothing.  So
+    the exit handlers run (FMU instances closed, logging flushed, multiprocessing's clean-up),
+    the standard streams are flushed, and the process exits with main's code.  With a thread
+    still running (none of the project's commands leaves one) the normal exit waits for it."""
+    code = main()
+    if threading.active_count() > 1:
+        sys.exit(code)
+    atexit._run_exitfuncs()  # what the interpreter would run first at exit (CPython's atexit)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(0 if code is None else code if isinstance(code, int) else 1)
+
+
+__all__ = ["main", "console_main", "build_parser", "DEFAULT_CASE"]

@@ -23,12 +23,33 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_pyproject_declares_the_console_script_and_takes_the_version_from_the_package():
     meta = tomllib.loads((ROOT / "pyproject.toml").read_text())
-    assert meta["project"]["scripts"]["storesep"] == "orchestrator.cli.main:main"
+    assert meta["project"]["scripts"]["storesep"] == "orchestrator.cli.main:console_main"
     module, func = meta["project"]["scripts"]["storesep"].split(":")
     assert callable(getattr(sys.modules[module], func))
     # one source of the version: orchestrator.__version__
     assert "version" not in meta["project"] and "version" in meta["project"]["dynamic"]
     assert meta["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "orchestrator.__version__"}
+
+
+def test_the_console_exit_skips_the_teardown_but_not_the_exit_handlers_nor_the_output(tmp_path, fmu_paths):
+    """console_main ends the process with os._exit after the exit handlers: the whole output
+    arrives through a pipe, the exit code is main's, and the FMUs' extraction folders (removed by
+    an exit handler, cosim/fmu.py) are gone."""
+    import os
+
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = {**os.environ, "TMPDIR": str(tmp)}
+    cmd = [sys.executable, "-m", "orchestrator", "run", str(ROOT / "cases" / "f16_spice"), "--no-report",
+           "--out", str(tmp_path / "run")]
+    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "d_min" in proc.stdout and proc.stdout.rstrip().endswith(str(tmp_path / "run"))
+    assert (tmp_path / "run" / "summary.json").is_file()
+    assert list(tmp.iterdir()) == []  # no extraction folder left behind
+    bad = subprocess.run([*cmd[:4], str(tmp_path / "no_such_case")], cwd=ROOT, env=env, capture_output=True,
+                         text=True, timeout=60)
+    assert bad.returncode == 2 and bad.stderr.startswith("error:"), (bad.returncode, bad.stderr)
 
 
 def test_dependencies_are_ranges_except_the_fmu_toolchain_and_constraints_pin_the_tested_set():
