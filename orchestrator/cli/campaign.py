@@ -55,10 +55,12 @@ def _early_executor(args):
     if args.scheduler or (args.workers is not None and args.workers < 1):
         return None  # Dask; or a bad --workers, refused with its message by _campaign_inputs
     ex = LocalPoolExecutor(args.workers)
+    ref = CaseRef.make(args.case, _simulation(args), args.store_fmu, args.ejector_fmu)
     if ex.start_method == "forkserver":
-        ex.prestart()  # the fork server imports the release path now; the workers fork from it later
+        ex.prestart()  # the fork server imports the release path now
+        ex.start_in_background(ref)  # and the workers are forked from it as soon as it has
     else:
-        ex.start(CaseRef.make(args.case, _simulation(args), args.store_fmu, args.ejector_fmu))
+        ex.start(ref)
     return ex
 
 

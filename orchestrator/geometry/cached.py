@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import tomllib
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +47,7 @@ def build_geometry_cached(geometry_file: str | Path, span: str | None = None, ca
     """``spec.build_geometry(geometry_file, ...)``, from the cache when it holds the same inputs."""
     path = Path(geometry_file)
     try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+        raw = _parsed(path.read_text(encoding="utf-8"))
         files = [path, *_stl_files(raw, path.parent)]
         key = cache.key("geometry", {"span": span, "canards": canards, "wing_variant": wing_variant,
                                      "with_tank": with_tank}, files=files, code=CODE)
@@ -68,29 +69,36 @@ def build_geometry_cached(geometry_file: str | Path, span: str | None = None, ca
     return store_pieces, parts
 
 
+@lru_cache(maxsize=8)
+def _parsed(text: str) -> dict:
+    """The geometry TOML parsed, once per text in this process (a worker asks for every
+    configuration and span of one file).  Callers only read it."""
+    return tomllib.loads(text)
+
+
 def _to_arrays(store_pieces, parts) -> dict:
+    """Five arrays: the manifest (names), every piece's vertices and triangles one after the
+    other, and their counts (one .npz member costs about 0.2 ms to read; a geometry has ~60 pieces)."""
     manifest = {"store": [p.name for p in store_pieces],
                 "parts": [[part.name, [p.name for p in part.pieces]] for part in parts]}
-    arrays = {"manifest": np.frombuffer(json.dumps(manifest).encode(), dtype=np.uint8)}
     pieces = list(store_pieces) + [p for part in parts for p in part.pieces]
-    for i, p in enumerate(pieces):
-        arrays[f"v{i}"] = p.vertices
-        arrays[f"f{i}"] = p.faces
-    return arrays
+    return {"manifest": np.frombuffer(json.dumps(manifest).encode(), dtype=np.uint8),
+            "vertices": np.concatenate([p.vertices for p in pieces]),
+            "vertex_counts": np.array([len(p.vertices) for p in pieces], dtype=np.int64),
+            "faces": np.concatenate([p.faces for p in pieces]),
+            "face_counts": np.array([len(p.faces) for p in pieces], dtype=np.int64)}
 
 
 def _from_arrays(a: dict):
     manifest = json.loads(a["manifest"].tobytes().decode())
-    i = 0
-
-    def piece(name):
-        nonlocal i
-        p = ConvexPiece.from_hull(name, a[f"v{i}"], a[f"f{i}"])
-        i += 1
-        return p
-
-    store_pieces = [piece(n) for n in manifest["store"]]
-    parts = [Part(name, tuple(piece(n) for n in names)) for name, names in manifest["parts"]]
-    if f"v{i}" in a:
-        raise ValueError("more pieces stored than named")
+    names = list(manifest["store"]) + [n for _, ns in manifest["parts"] for n in ns]
+    nv, nf = a["vertex_counts"], a["face_counts"]
+    if len(nv) != len(names) or len(nf) != len(names) or nv.sum() != len(a["vertices"]) \
+            or nf.sum() != len(a["faces"]):
+        raise ValueError("the stored pieces do not match their names")
+    v_at, f_at = np.concatenate([[0], np.cumsum(nv)]), np.concatenate([[0], np.cumsum(nf)])
+    pieces = iter([ConvexPiece.from_hull(n, a["vertices"][v_at[i]:v_at[i + 1]], a["faces"][f_at[i]:f_at[i + 1]])
+                   for i, n in enumerate(names)])
+    store_pieces = [next(pieces) for _ in manifest["store"]]
+    parts = [Part(name, tuple(next(pieces) for _ in ns)) for name, ns in manifest["parts"]]
     return store_pieces, parts

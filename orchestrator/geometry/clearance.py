@@ -55,6 +55,7 @@ the tests check against ``cull=False`` (every pair queried).
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -63,7 +64,7 @@ import numpy as np
 
 from ..core.frames import body_to_aircraft_dcm
 from .distance import polytope_distance
-from .many import ManyPoses
+from .many import ManyPoses, piece_digest
 from .shapes import ConvexPiece, Part
 
 __all__ = ["CERTIFY_TOL", "ClearanceResult", "ClearanceModel", "PairDistance"]
@@ -74,9 +75,20 @@ BOX_REFRESH = 0.01  # m; carried pair bounds are re-tightened with box bounds af
 _SMALL_PIECE = 32  # vertices; up to this, support values are computed in plain Python
 
 
+# FCL's convex of every piece seen in this thread, by content (geometry/many.piece_digest): the
+# models of one case share most pieces.  FCL only reads a geometry during a distance query; one
+# cache per thread all the same, since a Dask worker runs a simulator per thread.
+_CONVEX = threading.local()
+
+
 def _fcl_convex(piece: ConvexPiece) -> fcl.Convex:
-    faces = np.hstack([np.full((len(piece.faces), 1), 3, dtype=np.int64), piece.faces]).ravel()
-    return fcl.Convex(piece.vertices, len(piece.faces), faces.tolist())
+    cache = _CONVEX.__dict__.setdefault("by_digest", {})
+    key = piece_digest([piece])
+    geom = cache.get(key)
+    if geom is None:
+        faces = np.hstack([np.full((len(piece.faces), 1), 3, dtype=np.int64), piece.faces]).ravel()
+        geom = cache[key] = fcl.Convex(piece.vertices, len(piece.faces), faces.tolist())
+    return geom
 
 
 def _tuples(vertices: np.ndarray) -> list[tuple[float, float, float]] | None:

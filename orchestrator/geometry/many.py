@@ -8,10 +8,37 @@ Conventions of geometry/clearance.py: frame A for the aircraft, b for the store,
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 
 from ..core.frames import body_to_aircraft_dcm_many
 from . import kernel
+
+# hull_graphs of a list of pieces, by their content: a campaign worker builds one clearance model
+# per configuration and span, and they share their pieces (the aircraft's across spans, the
+# store's across configurations).  The arrays are read-only for the kernel except the warm-start
+# vertices, which every model gets its own copy of.
+_GRAPHS: dict = {}
+
+
+def piece_digest(pieces) -> bytes:
+    """SHA-1 of the pieces' vertices and triangles (their identity for the caches of this process)."""
+    h = hashlib.sha1()
+    for p in pieces:
+        h.update(np.ascontiguousarray(p.vertices).tobytes())
+        h.update(b"|")
+        h.update(np.ascontiguousarray(p.faces).tobytes())
+        h.update(b";")
+    return h.digest()
+
+
+def _hull_graphs(pieces) -> list:
+    key = piece_digest(pieces)
+    g = _GRAPHS.get(key)
+    if g is None:
+        g = _GRAPHS[key] = kernel.hull_graphs([(p.vertices, p.faces) for p in pieces])
+    return [*g[:-1], g[-1].copy()]
 
 
 class ManyPoses:
@@ -36,8 +63,8 @@ class ManyPoses:
                         ("store_center", "store_half", "air_center", "air_half", "seg_start", "seg_end", "scratch",
                          "R1", "r1", "out1")}
         # every piece's vertices packed in one array per side, for the kernel's GJK (gjk.c)
-        self._k_store_graph = kernel.hull_graphs([(p.vertices, p.faces) for p in store_pieces])
-        self._k_air_graph = kernel.hull_graphs([(p.vertices, p.faces) for p in air_pieces])
+        self._k_store_graph = _hull_graphs(store_pieces)
+        self._k_air_graph = _hull_graphs(air_pieces)
         self._k_graph_addr = [a.ctypes.data for a in self._k_store_graph + self._k_air_graph]
 
     def part_screen(self, j: int, lb: np.ndarray, screened: np.ndarray, limit: float, inclusive: bool,

@@ -38,7 +38,6 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
-from scipy.interpolate import RegularGridInterpolator
 
 from ..core.errors import InputError
 from ..core.files import read_text_file
@@ -136,11 +135,19 @@ class AeroData:
                 raise AeroDataError(f"{what} must be a finite number > 0, got {val!r}")
         object.__setattr__(self, "ref_area", float(self.ref_area))
         object.__setattr__(self, "ref_length", float(self.ref_length))
-        for name in COEFFICIENTS:
-            self._carriage_interp[name] = RegularGridInterpolator(
-                (self.carriage_mach, self.carriage_alpha), np.asarray(self.carriage[name], dtype=float),
-                method="linear", bounds_error=True,
-            )
+        # the interpolators are built on the first carriage_at: a process that only checks the
+        # tables (a campaign's parent) does not import scipy.interpolate
+
+    def _interpolators(self) -> dict:
+        if not self._carriage_interp:
+            from scipy.interpolate import RegularGridInterpolator
+
+            for name in COEFFICIENTS:
+                self._carriage_interp[name] = RegularGridInterpolator(
+                    (self.carriage_mach, self.carriage_alpha), np.asarray(self.carriage[name], dtype=float),
+                    method="linear", bounds_error=True,
+                )
+        return self._carriage_interp
 
     # -- ranges ---------------------------------------------------------------
 
@@ -188,7 +195,8 @@ class AeroData:
         key = ("carriage", float(mach), float(alpha_A_rad))
         if key not in self._at_cache:
             pt = np.array([[self.check_mach(mach), self.check_alpha(alpha_A_rad)]])
-            self._at_cache[key] = {name: float(self._carriage_interp[name](pt)[0]) for name in COEFFICIENTS}
+            interp = self._interpolators()
+            self._at_cache[key] = {name: float(interp[name](pt)[0]) for name in COEFFICIENTS}
         return dict(self._at_cache[key])
 
     def freestream_at(self, mach: float) -> dict[str, float]:
@@ -397,5 +405,5 @@ def carriage_coefficients_vs_alpha(data: AeroData, mach: float, alpha_A_deg: Seq
     pts = np.column_stack([np.full(len(rad), m), rad])
     out = {"alpha_A_deg": np.array(alphas, dtype=float)}
     for c in COEFFICIENTS:
-        out[c] = data._carriage_interp[c](pts)
+        out[c] = data._interpolators()[c](pts)
     return out

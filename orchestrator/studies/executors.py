@@ -271,6 +271,7 @@ class LocalPoolExecutor:
         self._warm = None
         self._pool = None
         self._pool_key = None
+        self._starter = None  # the thread of start_in_background, until joined
         self.restarts = 0
 
     def describe(self) -> str:
@@ -299,9 +300,33 @@ class LocalPoolExecutor:
             forkserver.ensure_running()
         return ctx
 
+    def start_in_background(self, case_ref: CaseRef):
+        """``start(case_ref)`` from a thread.  With "forkserver" a pool's first fork waits until the
+        server has imported the release path (about a second, cli/campaign.py starts it first
+        thing); the workers are forked the moment it is ready and load the case while this
+        process spends that second on its own imports and the tasks.  Every other method waits for
+        the thread first; should it fail, the next ``start`` or ``map_unordered`` starts the pool
+        again and raises there."""
+        self._starter = threading.Thread(target=self._start_quietly, args=(case_ref,), daemon=True,
+                                         name="storesep-pool-start")
+        self._starter.start()
+
+    def _start_quietly(self, case_ref: CaseRef):
+        try:
+            self.start(case_ref)
+        except Exception:
+            self.close()
+
+    def _join_starter(self):
+        t = self._starter
+        if t is not None and t is not threading.current_thread():
+            t.join()
+            self._starter = None
+
     def start(self, case_ref: CaseRef, warm=None):
         """Start every worker now (they load the case, instantiate the FMUs and warm
         their caches while the caller prepares the tasks)."""
+        self._join_starter()
         self._warm = warm  # a pool restarted later warms its workers in their initializer
         if self._pool is not None and self._pool_key == case_ref.key():
             if warm:  # started early, before the caller knew the conditions: warm them now
@@ -322,6 +347,7 @@ class LocalPoolExecutor:
                 pass
 
     def map_unordered(self, case_ref: CaseRef, tasks: list[dict]):
+        self._join_starter()
         self.salvaged = []
         pending = deque(tasks)
         inflight: dict = {}  # future -> task
@@ -394,6 +420,7 @@ class LocalPoolExecutor:
             raise
 
     def close(self):
+        self._join_starter()
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
