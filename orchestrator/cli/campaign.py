@@ -16,7 +16,7 @@ ENVELOPE_FLAGS = {"mach": "--env-mach", "altitude_ft": "--env-altitude-ft", "loa
 
 
 def _campaign_inputs(args):
-    """(base condition changes, envelope overrides, simulation overrides, the case) from the flags."""
+    """(base condition changes, envelope overrides, simulation overrides) from the flags."""
     from ..case.loader import CaseError, load_case
     from ..cosim.contracts import check_contract
     from .common import condition_from_args
@@ -37,7 +37,7 @@ def _campaign_inputs(args):
     envelope = {"mach": args.env_mach, "altitude_ft": args.env_altitude_ft, "load_factor": args.env_load_factor,
                 "configurations": args.env_configurations, "spans": args.env_spans}
     envelope = {k: v for k, v in envelope.items() if v is not None}
-    return base, envelope, _simulation(args), case
+    return base, envelope, _simulation(args)
 
 
 def _simulation(args) -> dict | None:
@@ -109,14 +109,14 @@ def cmd_campaign(args) -> int:
         from ..studies.campaign import run_campaign
         from .common import error
 
-        base, envelope, simulation, case = _campaign_inputs(args)
+        base, envelope, simulation = _campaign_inputs(args)
         res = run_campaign(args.case, args.out, executor=executor, workers=args.workers, scheduler=args.scheduler,
                            envelope=envelope or None, simulation=simulation, base=base or None,
                            tolerances=args.tolerances, until=args.until, per_group=args.problematic_per_group,
                            method=args.combine, progress=not args.no_progress,
                            histories=0 if args.no_report else args.histories,
                            store_fmu=args.store_fmu,
-                           ejector_fmu=args.ejector_fmu, loaded_case=case)
+                           ejector_fmu=args.ejector_fmu)
         if not args.no_report:
             # imported here: matplotlib is needed only for the report
             from ..reports.campaign import write_campaign_report

@@ -155,7 +155,7 @@ def run_campaign(case_path, out, *, executor=None, workers: int | None = None, s
                  envelope: dict | None = None, simulation: dict | None = None, base: dict | None = None,
                  tolerances=None, until: str = "stage2", per_group: int = 1, method: str = "rss",
                  progress: bool = True, histories: int = 6, store_fmu=None,
-                 ejector_fmu=None, loaded_case=None) -> CampaignResult:
+                 ejector_fmu=None) -> CampaignResult:
     """Run (or resume) the campaign of a case into ``out``; returns its tables.
 
     envelope    overrides of the [envelope] axes: mach, altitude_ft, load_factor,
@@ -171,8 +171,6 @@ def run_campaign(case_path, out, *, executor=None, workers: int | None = None, s
     histories   worst runs re-run with their time history (for the report; 0: none)
     store_fmu, ejector_fmu  FMU files used instead of the case's [fmus] (carried to every
                 worker; their hashes are in the fingerprint and the manifest)
-    loaded_case the case of ``case_path`` when the caller has loaded it already (as load_case
-                returns it: the overrides above are applied here)
     """
     if until not in UNTIL:
         raise ValueError(f"until must be one of {UNTIL}")
@@ -185,7 +183,7 @@ def run_campaign(case_path, out, *, executor=None, workers: int | None = None, s
     own = executor is None
     executor = make_executor(workers, scheduler) if own else executor
     try:
-        case = case_ref.load(loaded_case)
+        case = case_ref.load()
         # the workers start (load the case, instantiate the FMUs, build the clearance
         # models) while this process prepares the tasks
         executor.start(case_ref, warm=warm_conditions(case, envelope, base))

@@ -122,13 +122,10 @@ class CaseRef:
         return cls(str(Path(path).resolve()), tuple(sorted((simulation or {}).items())), absolute(store_fmu),
                    absolute(ejector_fmu))
 
-    def load(self, case: Case | None = None) -> Case:
-        """The case as a worker runs it: loaded from ``path`` (or ``case``, that folder's case
-        already loaded by the caller), with the [simulation] overrides and FMU swaps applied."""
-        if case is None:
-            from ..case.loader import load_case
+    def load(self) -> Case:
+        from ..case.loader import load_case
 
-            case = load_case(self.path)
+        case = load_case(self.path)
         case = case.with_simulation(**dict(self.simulation)) if self.simulation else case
         swaps = {k: Path(v) for k, v in (("fmu_store", self.store_fmu), ("fmu_ejector", self.ejector_fmu)) if v}
         return dataclasses.replace(case, **swaps) if swaps else case
