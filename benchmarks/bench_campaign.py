@@ -13,16 +13,22 @@ pool start, the three stages, the tables.  In the same run:
 - the in-process cost of one release of the 960 (a sample of 48, no campaign machinery): the
   floor a campaign of n releases on w workers cannot beat, n x that / w.
 
-Aims (issue 14): 960 on 2 workers >= 250 releases/s with efficiency >= 0.85; on Dask >= 200/s;
-240 on 2 workers >= 100/s.  The campaign tables of the three 960 runs must agree.
+Before them, start-up: ``storesep run --no-report`` on the SPICE nominal release and
+``--version``, each its own process, interleaved with the bare interpreter (``python -c pass``,
+the baseline) over 7 rounds; median, min and max wall time.
 
-    python benchmarks/bench_campaign.py [--skip-dask] [--keep DIR]
+Aims (issue 14): one ``run --no-report`` under 1 s; 960 on 2 workers >= 250 releases/s with
+efficiency >= 0.85; on Dask >= 200/s; 240 on 2 workers >= 100/s.  The campaign tables of the
+three 960 runs must agree.
+
+    python benchmarks/bench_campaign.py [--skip-dask] [--startup-only] [--keep DIR]
 """
 
 from __future__ import annotations
 
 import argparse
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -50,6 +56,24 @@ def cli_campaign(case: Path, out: Path, envelope: list, where: list) -> tuple[fl
     if proc.returncode not in (0, 1, 4):  # 1 FAIL, 4 inconclusive: verdicts, not errors
         raise RuntimeError(f"{' '.join(cmd)} exited {proc.returncode}: {proc.stderr[-2000:]}")
     return wall, len(pd.read_csv(out / "campaign_table.csv"))
+
+
+def startup(case: Path, out: Path, rounds: int = 7) -> dict:
+    """{name: (median, min, max) wall seconds} of the bare interpreter, --version and run --no-report,
+    each command its own process, the three interleaved round by round (the host drifts)."""
+    cmds = {"bare interpreter": [sys.executable, "-c", "pass"],
+            "--version": [sys.executable, "-m", "orchestrator", "--version"],
+            "run --no-report": [sys.executable, "-m", "orchestrator", "run", str(case), "--no-report", "--out",
+                                str(out), "-qq"]}
+    times: dict = {k: [] for k in cmds}
+    for _ in range(rounds):
+        for name, cmd in cmds.items():
+            t0 = time.perf_counter()
+            proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+            times[name].append(time.perf_counter() - t0)
+            if proc.returncode != 0:
+                raise RuntimeError(f"{' '.join(cmd)} exited {proc.returncode}: {proc.stderr[-2000:]}")
+    return {k: (statistics.median(v), min(v), max(v)) for k, v in times.items()}
 
 
 def release_floor(case: Path, n: int = 48) -> float:
@@ -83,6 +107,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--case", default=str(ROOT / "cases" / "f16_spice"))
     ap.add_argument("--skip-dask", action="store_true")
+    ap.add_argument("--startup-only", action="store_true", help="only the start-up of run --no-report")
     ap.add_argument("--keep", help="keep the campaign folders here")
     args = ap.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix="bench_campaign_"))
@@ -90,6 +115,14 @@ def main(argv=None):
     case = tmp / "case"  # a copy: edits made meanwhile do not change the runs
     shutil.copytree(args.case, case, ignore=shutil.ignore_patterns("__pycache__"))
     try:
+        st = startup(case, base / "run")
+        bare = st["bare interpreter"][0]
+        for name, (med, lo, hi) in st.items():
+            aim = " (aim: under 1 s)" if name == "run --no-report" else ""
+            print(f"start-up, {name}: median {med:.3f} s (min {lo:.3f}, max {hi:.3f}), x{med / bare:.1f} the bare "
+                  f"interpreter{aim}")
+        if args.startup_only:
+            return
         floor = release_floor(case)
         print(f"one release in process (a sample of the 960, no campaign machinery): {floor * 1e3:.2f} ms; "
               f"floor for 960 on 2 workers {960 * floor / 2:.2f} s = {2 / floor:.0f} releases/s")
