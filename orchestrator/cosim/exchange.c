@@ -3,8 +3,75 @@
  * fmi2SetRealInputDerivatives, fmi2DoStep, fmi2GetReal) through the function pointers fmpy
  * loaded; from Python each costs a ctypes call with its argument conversions, more than the
  * FMU's own work for a step.  Loaded by cosim/exchange.py (compiled by core/cbuild.py). */
+#include <math.h>
 #include <stddef.h>
 #include <string.h>
+
+/* The store's aerodynamic loads, computed here after each store step from its new outputs, for
+ * the master (the sample's loads) and for the store's next inputs: physics/aero.py
+ * AeroModel.loads on core/frames.py relative_wind_body, the same expressions in the same order
+ * (IEEE double, no contraction into fused multiply-adds: -std=c99), so the same bits; the
+ * Python stays the reference and the fallback (tests/cosim/test_exchange_aero.py compares them
+ * to the last bit).  Units and signs are those of the Python: Z m up in A, velocities m/s, rates
+ * rad/s in b, forces N along b, moments N m about the CG, angles rad. */
+typedef struct {
+    double f0[6], c0[6]; /* per coefficient CX CY CZ Cl Cm Cn: freestream C0 + delta; scaled carriage increment */
+    double CZa, Cma, CYb, Cnb, Clb, Cmq, Cnr, Clp; /* freestream derivatives, per rad */
+    double S, d, dist, inv_dist; /* reference area m^2, length m; blend distance m and its inverse */
+    int step; /* blend: 1 a step at dist, 0 linear to dist */
+    double V_cos, V_sin, rho; /* V cos(alpha_A), V sin(alpha_A) (air velocity in A, m/s); air density kg/m^3 */
+    int iy[11]; /* store output index of Z, vX, vY, vZ, q0, q1, q2, q3, p, q, r */
+    int n_wire;
+    int wire_u[14], wire_l[14]; /* store input index <- loads index, per aerodynamic input */
+    double L[14], L_prev[14]; /* the loads (AeroModel.LOADS_FIELDS) at the last sample, and the one before */
+    double h_prev; /* the last step taken, s */
+} aero_t;
+
+/* L_prev <- L; L <- the loads at the store outputs y. */
+void aero_update(aero_t *a, const double *y)
+{
+    const int *i = a->iy;
+    double Z = y[i[0]], vx = y[i[1]], vy = y[i[2]], vz = y[i[3]];
+    double q0 = y[i[4]], q1 = y[i[5]], q2 = y[i[6]], q3 = y[i[7]], p = y[i[8]], q = y[i[9]], r = y[i[10]];
+    double *L = a->L;
+    memcpy(a->L_prev, L, sizeof a->L);
+    /* relative_wind_body: minus the air velocity in A, A -> F, then R(q)^T */
+    double xF = -(vx - a->V_cos), yF = vy, zF = -(vz - a->V_sin);
+    double u = (q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3) * xF + 2 * (q1 * q2 + q0 * q3) * yF
+               + 2 * (q1 * q3 - q0 * q2) * zF;
+    double v = 2 * (q1 * q2 - q0 * q3) * xF + (q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3) * yF
+               + 2 * (q2 * q3 + q0 * q1) * zF;
+    double w = 2 * (q1 * q3 + q0 * q2) * xF + 2 * (q2 * q3 - q0 * q1) * yF
+               + (q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3) * zF;
+    /* incidence_angles */
+    double V = sqrt(u * u + v * v + w * w);
+    double alpha = atan2(w, u), beta = 0.0;
+    if (V > 0) {
+        double sb = v / V;
+        beta = asin(sb > 1.0 ? 1.0 : (sb < -1.0 ? -1.0 : sb));
+    }
+    /* AeroModel.loads */
+    double g;
+    if (Z >= 0.0) g = 1.0;
+    else if (a->step) g = (-Z < a->dist) ? 1.0 : 0.0;
+    else {
+        g = 1.0 + Z * a->inv_dist;
+        if (g < 0.0) g = 0.0;
+    }
+    const double *f0 = a->f0, *c0 = a->c0;
+    double k = V > 0.0 ? 0.5 * a->d / V : 0.0;
+    double CX = f0[0] + g * c0[0];
+    double CY = f0[1] + g * c0[1] + a->CYb * beta;
+    double CZ = f0[2] + g * c0[2] + a->CZa * alpha;
+    double Cl = f0[3] + g * c0[3] + a->Clb * beta + a->Clp * p * k;
+    double Cm = f0[4] + g * c0[4] + a->Cma * alpha + a->Cmq * q * k;
+    double Cn = f0[5] + g * c0[5] + a->Cnb * beta + a->Cnr * r * k;
+    double qS = 0.5 * a->rho * V * V * a->S, qSd = qS * a->d;
+    L[0] = -qS * CX; L[1] = qS * CY; L[2] = -qS * CZ;
+    L[3] = qSd * Cl; L[4] = qSd * Cm; L[5] = qSd * Cn;
+    L[6] = alpha; L[7] = beta;
+    L[8] = CX; L[9] = CY; L[10] = CZ; L[11] = Cl; L[12] = Cm; L[13] = Cn;
+}
 
 typedef unsigned int vr_t;
 typedef int (*set_real_t)(void *, const vr_t *, size_t, const double *);
@@ -30,15 +97,30 @@ typedef struct {
     double *rec; /* NULL, or a record of the outputs: one row of n_out per step, rec_cap rows */
     size_t rec_cap;
     size_t rec_n;
+    aero_t *aero; /* NULL, or the store's loads: computed after each step, its inputs before */
 } exchange_t;
 
 /* 0 when every call returned fmi2OK or fmi2Warning; else the failing call (1 fmi2SetReal,
  * 2 fmi2SetRealInputDerivatives, 3 fmi2DoStep, 4 fmi2GetReal) with its status in x->status.
  * set_inputs: 0 none, 1 the values, 2 the values and their derivatives.  With a record, the
- * outputs are also copied into its next row (while it has rows). */
+ * outputs are also copied into its next row (while it has rows).  With aero, its loads go into
+ * their inputs first (with set_inputs 2, their backward difference over the last step as the
+ * derivatives: the master's second-order hold), and the new outputs' loads are computed after. */
 int exchange_step(exchange_t *x, double t, double h, int set_inputs)
 {
     int st;
+    aero_t *a = x->aero;
+    if (a != NULL && set_inputs > 0) {
+        double *u = (double *)x->u, *du = (double *)x->du;
+        for (int j = 0; j < a->n_wire; j++) u[a->wire_u[j]] = a->L[a->wire_l[j]];
+        if (set_inputs > 1) {
+            double inv = 1.0 / a->h_prev;
+            for (int j = 0; j < a->n_wire; j++) {
+                int l = a->wire_l[j];
+                du[a->wire_u[j]] = (a->L[l] - a->L_prev[l]) * inv;
+            }
+        }
+    }
     if (set_inputs > 0 && x->n_in) {
         if ((st = x->set_real(x->comp, x->vr_in, x->n_in, x->u)) > 1) { x->status = st; return 1; }
         if (set_inputs > 1 && (st = x->set_der(x->comp, x->vr_in, x->n_in, x->order, x->du)) > 1) {
@@ -51,6 +133,10 @@ int exchange_step(exchange_t *x, double t, double h, int set_inputs)
     if (x->rec != NULL && x->rec_n < x->rec_cap) {
         memcpy(x->rec + x->rec_n * x->n_out, x->y, x->n_out * sizeof(double));
         x->rec_n++;
+    }
+    if (a != NULL) {
+        a->h_prev = h;
+        aero_update(a, x->y);
     }
     return 0;
 }

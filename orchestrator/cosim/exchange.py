@@ -23,13 +23,59 @@ SOURCE = Path(__file__).resolve().parent / "exchange.c"
 _CALLS = ("fmi2SetReal", "fmi2SetRealInputDerivatives", "fmi2DoStep", "fmi2GetReal")
 
 
+class _Aero(ctypes.Structure):
+    """exchange.c aero_t."""
+
+    _fields_ = [("f0", ctypes.c_double * 6), ("c0", ctypes.c_double * 6)] + [
+        (n, ctypes.c_double) for n in ("CZa", "Cma", "CYb", "Cnb", "Clb", "Cmq", "Cnr", "Clp", "S", "d", "dist",
+                                       "inv_dist")] + [
+        ("step", ctypes.c_int), ("V_cos", ctypes.c_double), ("V_sin", ctypes.c_double), ("rho", ctypes.c_double),
+        ("iy", ctypes.c_int * 11), ("n_wire", ctypes.c_int), ("wire_u", ctypes.c_int * 14),
+        ("wire_l", ctypes.c_int * 14), ("L", ctypes.c_double * 14), ("L_prev", ctypes.c_double * 14),
+        ("h_prev", ctypes.c_double)]
+
+
+# the store outputs aero_update reads, in its order
+AERO_STATE = ("Z", "vX", "vY", "vZ", "q0", "q1", "q2", "q3", "p", "q", "r")
+
+
+def aero_struct(model, V: float, alpha_A: float, rho: float, output_names, wires) -> _Aero:
+    """exchange.c's parameters of the AeroModel ``model`` at airspeed V (m/s), alpha_A (rad) and
+    density rho (kg/m^3), for store outputs named ``output_names`` and ``wires`` (store input
+    index, loads index)."""
+    import math
+
+    a = _Aero()
+    a.f0[:], a.c0[:] = model._f0, model._c0
+    (a.CZa, a.Cma, a.CYb, a.Cnb, a.Clb, a.Cmq, a.Cnr, a.Clp) = (
+        model._CZa, model._Cma, model._CYb, model._Cnb, model._Clb, model._Cmq, model._Cnr, model._Clp)
+    a.S, a.d, a.dist, a.inv_dist, a.step = model._S, model._d, model._dist, model._inv_dist, int(model._step)
+    a.V_cos, a.V_sin, a.rho = V * math.cos(alpha_A), V * math.sin(alpha_A), rho
+    a.iy[:] = [list(output_names).index(n) for n in AERO_STATE]
+    a.n_wire = len(wires)
+    a.wire_u[:len(wires)] = [j for j, _ in wires]
+    a.wire_l[:len(wires)] = [k for _, k in wires]
+    return a
+
+
+def c_loads(a: _Aero, y) -> list | None:
+    """exchange.c aero_update on store outputs ``y`` (a sequence of floats): the loads, or None
+    without the compiled library (for the tests)."""
+    lib = _library()
+    if lib is None:
+        return None
+    buf = (ctypes.c_double * len(y))(*y)
+    lib.aero_update(ctypes.addressof(a), ctypes.addressof(buf))
+    return a.L[:]
+
+
 class _Exchange(ctypes.Structure):
     _fields_ = [("comp", ctypes.c_void_p), ("set_real", ctypes.c_void_p), ("set_der", ctypes.c_void_p),
                 ("do_step", ctypes.c_void_p), ("get_real", ctypes.c_void_p), ("n_in", ctypes.c_size_t),
                 ("vr_in", ctypes.c_void_p), ("u", ctypes.c_void_p), ("order", ctypes.c_void_p),
                 ("du", ctypes.c_void_p), ("n_out", ctypes.c_size_t), ("vr_out", ctypes.c_void_p),
                 ("y", ctypes.c_void_p), ("status", ctypes.c_int), ("rec", ctypes.c_void_p),
-                ("rec_cap", ctypes.c_size_t), ("rec_n", ctypes.c_size_t)]
+                ("rec_cap", ctypes.c_size_t), ("rec_n", ctypes.c_size_t), ("aero", ctypes.c_void_p)]
 
 
 _LIB: list = []
@@ -41,6 +87,8 @@ def _library():
         if lib is not None:
             lib.exchange_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
             lib.exchange_step.restype = ctypes.c_int
+            lib.aero_update.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+            lib.aero_update.restype = None
         _LIB.append(lib)
     return _LIB[0]
 
@@ -85,6 +133,30 @@ class Exchange:
         if self.compiled:
             self._x.rec, self._x.rec_cap, self._x.rec_n = self.record.ctypes.data, rows, 1
         return self.record
+
+    def attach_aero(self, model, V: float, alpha_A: float, rho: float, wires) -> bool:
+        """Compute the store's aerodynamic loads in C from now on (exchange.c aero_update): after
+        every step from its new outputs, and into its inputs before the next (``wires``: (store
+        input index, loads index) pairs; with ``set_inputs == 2`` their backward difference over
+        the last step as derivatives).  ``model`` an AeroModel (physics/aero.py), V the aircraft's
+        true airspeed m/s, alpha_A rad, rho kg/m^3.  The loads at the current outputs are computed
+        now: ``loads()``.  False (nothing attached) without the compiled step, or for a model of
+        another class: the master then computes them in Python."""
+        from ..physics.aero import AeroModel
+
+        if not self.compiled or type(model) is not AeroModel:
+            return False
+        a = aero_struct(model, V, alpha_A, rho, self.outputs.names, wires)
+        self._aero = a
+        self._x.aero = ctypes.addressof(a)
+        self._loads = a.L
+        _library().aero_update(ctypes.addressof(a), ctypes.addressof(self.outputs.values))
+        return True
+
+    def loads(self, _outputs=None) -> list:
+        """The loads at the current outputs (AeroModel.LOADS_FIELDS), once attach_aero is on (the
+        argument, the outputs, is ignored: the master calls it as it calls the Python loads)."""
+        return self._loads[:]
 
     def step(self, t: float, h: float, set_inputs: int) -> list:
         """(replaced per instance by the compiled or the Python step)"""

@@ -150,8 +150,7 @@ def run_master(store, ejector, setup: ReleaseSetup, observers) -> MasterOutcome:
     ej_wires, piston_wires, aero_wires = P.wiring.ejector_in, P.wiring.pistons, P.wiring.aero
     ej_values, ej_derivs, st_values, st_derivs = P.ei.values, P.ei.derivs, P.si.values, P.si.derivs
     store_step, ejector_step = P.store_exchange.step, P.ejector_exchange.step
-    ejector_on, aero = setup.ejector_on, setup.aero
-    V, alpha_A, rho = setup.true_airspeed_mps, setup.alpha_A_rad, setup.atmosphere.density
+    ejector_on = setup.ejector_on
     h_stroke, h_free, t_end = setup.steps.stroke_s, setup.steps.free_s, setup.steps.t_end_s
     ej_mode = 2 if P.ej_interp else 1  # exchange: set the inputs, and their derivatives too
     samplers = [ob.sample for ob in observers]
@@ -161,13 +160,13 @@ def run_master(store, ejector, setup: ReleaseSetup, observers) -> MasterOutcome:
     forces = [0.0] * len(piston_wires)
     zero_ej = (0.0,) * P.n_ej_out
     s = _start_record(P, setup, observers)
+    loads_at, aero_wires = _loads_source(P, setup, aero_wires)
     e = P.eo.read() if ejector_on else zero_ej
     status, reason, n_steps = "ok", "", 0
     try:
         while True:
             # 1. aerodynamic loads at t
-            u, v, w = relative_wind_body((s.vX, s.vY, s.vZ), (s.q0, s.q1, s.q2, s.q3), V, alpha_A)
-            L = aero.loads(s.Z, u, v, w, s.p, s.q, s.r, rho) if aero is not None else ZERO_LOADS
+            L = loads_at(s)
             # 2. observers, then the end of the release
             asked = None
             for sample in samplers:
@@ -194,7 +193,8 @@ def run_master(store, ejector, setup: ReleaseSetup, observers) -> MasterOutcome:
                 for i, _, k in piston_wires:
                     forces[i] = (e[k] - impulse_prev[i]) / h
                     impulse_prev[i] = e[k]
-            # 4. store over [t, t + h]: loads at t (and their rate over the last step), mean piston forces
+            # 4. store over [t, t + h]: loads at t (and their rate over the last step: in C, or by the
+            # wires left here), mean piston forces
             for j, k in aero_wires:
                 st_values[j] = L[k]
             for i, j, _ in piston_wires:
@@ -219,6 +219,24 @@ def run_master(store, ejector, setup: ReleaseSetup, observers) -> MasterOutcome:
         status = "failed"
         reason = f"{type(exc).__name__}: {exc}"
     return MasterOutcome(status, reason, n_steps, t, float(sum(impulse_prev)), stroking, notes)
+
+
+def _loads_source(P: _Ports, setup: ReleaseSetup, wires: tuple):
+    """(the loads at a sample: a function of the store outputs, the aerodynamic wires the loop
+    still sets).  Computed in C inside the store's exchange where it can (cosim/exchange.c: the
+    loop then sets no aerodynamic input); else here from physics/aero.py; zero without aero."""
+    aero = setup.aero
+    if aero is None:
+        return (lambda s: ZERO_LOADS), wires
+    V, alpha_A, rho = setup.true_airspeed_mps, setup.alpha_A_rad, setup.atmosphere.density
+    if P.store_exchange.attach_aero(aero, V, alpha_A, rho, wires):
+        return P.store_exchange.loads, ()
+
+    def loads_at(s):
+        u, v, w = relative_wind_body((s.vX, s.vY, s.vZ), (s.q0, s.q1, s.q2, s.q3), V, alpha_A)
+        return aero.loads(s.Z, u, v, w, s.p, s.q, s.r, rho)
+
+    return loads_at, wires
 
 
 def _start_record(P: _Ports, setup: ReleaseSetup, observers) -> StoreOutputs:
