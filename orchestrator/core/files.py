@@ -51,6 +51,28 @@ def read_text_file(path: str | Path, what: str) -> str:
         raise InputError(f"{path}: {what} is not UTF-8 text (byte {exc.start}: a binary file?)") from None
 
 
+def _create_temporary(path: Path, names: list) -> int:
+    """Create a new, empty temporary file beside ``path`` (a dot-file, mode 0600) and return its
+    descriptor.  Its name is appended to ``names`` before the file exists, so an interrupt just
+    after the creation (inside os.open, before it returned; CI saw one inside tempfile.mkstemp)
+    still lets the caller remove it.  The folder is made when missing."""
+    for _ in range(100):
+        names.append(path.parent / f".{path.name}.{secrets.token_hex(6)}")
+        try:
+            return os.open(names[-1], os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        except FileExistsError:
+            names.pop()
+        except FileNotFoundError:
+            names.pop()
+            path.parent.mkdir(parents=True, exist_ok=True)
+    raise FileExistsError(f"{path.parent}: no free temporary name for {path.name}")
+
+
+def _remove(names: list) -> None:
+    for tmp in names:
+        Path(tmp).unlink(missing_ok=True)
+
+
 def atomic_write(path: str | Path, writer, durable: bool = True) -> Path:
     """``writer(tmp)`` writes a temporary file beside ``path``; it is fsynced and
     renamed over ``path`` only once complete, and removed if the writer fails.
@@ -59,23 +81,13 @@ def atomic_write(path: str | Path, writer, durable: bool = True) -> Path:
     and after any crash of the process, but after a power cut it may be missing or
     unreadable (for records whose reader checks them and runs them again: studies/store.py)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = None
+    names: list = []
     # Everything from the creation of the temporary to the rename is inside the try: a Ctrl-C
     # (KeyboardInterrupt) or SystemExit at any point removes the temporary and leaves the target
     # as it was (the old file or none; os.replace is atomic, so never half of one).
     try:
-        # the name is chosen before the file exists, so an interrupt just after the creation
-        # (inside tempfile.mkstemp, before it returned the name, CI saw one) still finds it
-        for _ in range(100):
-            tmp = path.parent / f".{path.name}.{secrets.token_hex(6)}"
-            try:
-                os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
-                break
-            except FileExistsError:
-                tmp = None
-        else:
-            raise FileExistsError(f"{path.parent}: no free temporary name for {path.name}")
+        os.close(_create_temporary(path, names))
+        tmp = names[-1]
         writer(tmp)
         if durable:
             with open(tmp, "rb+") as fh:
@@ -83,18 +95,32 @@ def atomic_write(path: str | Path, writer, durable: bool = True) -> Path:
         os.chmod(tmp, FILE_MODE)
         os.replace(tmp, path)
     except BaseException:
-        if tmp is not None:
-            Path(tmp).unlink(missing_ok=True)
+        _remove(names)
         raise
     return path
 
 
 def atomic_write_bytes(path: str | Path, data: bytes, durable: bool = True) -> Path:
-    def write(tmp):
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-
-    return atomic_write(path, write, durable)
+    """``data`` into ``path`` as ``atomic_write`` does, written through the temporary's own
+    descriptor (one open instead of two: a campaign writes one record per release)."""
+    path = Path(path)
+    names: list = []
+    try:
+        fd = _create_temporary(path, names)
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
+            if durable:
+                os.fsync(fd)
+            os.fchmod(fd, FILE_MODE)
+        finally:
+            os.close(fd)
+        os.replace(names[-1], path)
+    except BaseException:
+        _remove(names)
+        raise
+    return path
 
 
 def atomic_write_text(path: str | Path, text: str, durable: bool = True) -> Path:

@@ -137,6 +137,12 @@ def execute_tasks(case_ref: CaseRef, tasks: list[dict]) -> list[dict]:
     return [execute_task(case_ref, t) for t in tasks]
 
 
+def run_chunk(fn, case_ref: CaseRef, tasks: list[dict]) -> list[dict]:
+    """A local pool's task: ``fn(case_ref, task)`` for each task in turn (fn: execute_task, or a
+    test's stand-in); never raises when fn does not."""
+    return [fn(case_ref, t) for t in tasks]
+
+
 def failed_record(task: dict, reason: str, retry: bool = False) -> dict:
     """A run that produced no result.  ``retry``: an infrastructure failure (a dead
     worker, a worker with other code): stored, but run again on resume."""
@@ -346,11 +352,29 @@ class LocalPoolExecutor:
             except Exception:
                 pass
 
+    MAX_CHUNK = 8  # releases per pool task: ~0.05 s of work, so a Ctrl-C still ends in well under a second
+
+    def chunk_size(self, n: int) -> int:
+        """Releases per pool task with ``n`` waiting: the parent's cost of one pool task (a future,
+        two pipes, the pool's threads: ~1 ms of its CPU, measured, on the cores the workers need) is
+        shared by a chunk; at least four chunks per worker keep the end of a stage balanced."""
+        return max(1, min(self.MAX_CHUNK, math.ceil(n / (4 * self.workers))))
+
+    def _next_chunk(self, pending: deque, isolate: set) -> list:
+        """The tasks of the next pool task, taken from the front of ``pending``: a suspect alone."""
+        if pending[0]["run_id"] in isolate:
+            return [pending.popleft()]
+        chunk = []
+        size = self.chunk_size(len(pending))
+        while pending and len(chunk) < size and pending[0]["run_id"] not in isolate:
+            chunk.append(pending.popleft())
+        return chunk
+
     def map_unordered(self, case_ref: CaseRef, tasks: list[dict]):
         self._join_starter()
         self.salvaged = []
         pending = deque(tasks)
-        inflight: dict = {}  # future -> task
+        inflight: dict = {}  # future -> its tasks (run_chunk)
         isolate: set = set()  # run ids that were in flight when a worker died
         crashes: dict = {}
         try:
@@ -358,19 +382,19 @@ class LocalPoolExecutor:
                 pool = self._get_pool(case_ref)
                 submit_broken = False
                 while pending and len(inflight) < self.window:
-                    t = pending[0]
-                    if t["run_id"] in isolate and inflight:
+                    if pending[0]["run_id"] in isolate and inflight:
                         break  # a suspect runs alone
+                    chunk = self._next_chunk(pending, isolate)
                     try:
-                        fut = pool.submit(self.fn, case_ref, t)
+                        fut = pool.submit(run_chunk, self.fn, case_ref, chunk)
                     except BrokenProcessPool:
                         # a worker died since the last wait: the pool refuses new work;
-                        # the task stays first in line, the futures in flight fail below
+                        # the tasks stay first in line, the futures in flight fail below
+                        pending.extendleft(reversed(chunk))
                         submit_broken = True
                         break
-                    pending.popleft()
-                    inflight[fut] = t
-                    if t["run_id"] in isolate:
+                    inflight[fut] = chunk
+                    if chunk[0]["run_id"] in isolate:
                         break
                 if submit_broken and not inflight:
                     self._restart()
@@ -378,19 +402,20 @@ class LocalPoolExecutor:
                 done, _ = wait(list(inflight), return_when=FIRST_COMPLETED)
                 broken = []
                 for fut in done:
-                    t = inflight.pop(fut)
+                    chunk = inflight.pop(fut)
                     try:
-                        rec = fut.result()
+                        recs = fut.result()
                     except (BrokenProcessPool, CancelledError):
-                        broken.append(t)
+                        broken += chunk
                         continue
                     except Exception as exc:  # pickling trouble and the like: recorded, not raised
-                        rec = failed_record(t, f"{type(exc).__name__}: {exc}", retry=True)
-                    isolate.discard(t["run_id"])
-                    yield rec
+                        recs = [failed_record(t, f"{type(exc).__name__}: {exc}", retry=True) for t in chunk]
+                    for t in chunk:
+                        isolate.discard(t["run_id"])
+                    yield from recs
                 if broken:
                     # a dead worker breaks every future still in the pool
-                    broken += list(inflight.values())
+                    broken += [t for chunk in inflight.values() for t in chunk]
                     inflight.clear()
                     self._restart()
                     requeue = []
@@ -408,15 +433,16 @@ class LocalPoolExecutor:
                     pending.extendleft(reversed(requeue))
         except BaseException:
             # Ctrl-C or the consumer gave up: let the runs in flight finish (a
-            # worker ignores SIGINT and finishes its release in well under a
-            # second), hand back those that finished, then stop the pool.
+            # worker ignores SIGINT and finishes its chunk, at most MAX_CHUNK
+            # releases, in well under a second), hand back those that finished,
+            # then stop the pool.
             pool, self._pool = self._pool, None
             if pool is not None:
                 pool.shutdown(wait=True, cancel_futures=True)
             self.salvaged = []
-            for fut, t in inflight.items():
+            for fut in inflight:
                 if fut.done() and not fut.cancelled() and fut.exception() is None:
-                    self.salvaged.append(fut.result())
+                    self.salvaged.extend(fut.result())
             raise
 
     def close(self):

@@ -111,6 +111,37 @@ def test_ctrl_c_at_any_point_leaves_no_temporary_and_no_half_target(tmp_path, mo
         assert p.read_text() == "old, complete"
 
 
+@pytest.mark.parametrize("where", ["open", "write", "fsync", "fchmod", "close", "replace"])
+@pytest.mark.parametrize("had_old", [True, False])
+def test_ctrl_c_in_atomic_write_bytes_leaves_no_temporary_and_no_half_target(tmp_path, monkeypatch, where, had_old):
+    """The same for the bytes path, which writes through the temporary's own descriptor."""
+    import orchestrator.core.files as files
+
+    p = tmp_path / "sub" / "a.bin"
+    if had_old:
+        atomic_write_text(p, "old, complete")
+    real = getattr(os, where)
+
+    def interrupt(*a, **k):
+        if where == "open":  # created, not returned yet
+            os.close(real(*a, **k))
+        elif where == "write":  # half of the data written, then Ctrl-C
+            real(a[0], bytes(a[1][: len(a[1]) // 2]))
+        elif where == "close":
+            real(*a)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(files.os, where, interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        files.atomic_write_bytes(p, b"new " * 1000, durable=True)
+    monkeypatch.undo()
+    assert [q.name for q in (tmp_path / "sub").iterdir()] == (["a.bin"] if had_old else [])
+    if had_old:
+        assert p.read_text() == "old, complete"
+    files.atomic_write_bytes(p, b"new " * 1000, durable=False)
+    assert p.read_bytes() == b"new " * 1000 and (p.stat().st_mode & 0o777) == files.FILE_MODE
+
+
 def test_durable_fsyncs_the_temporary_and_not_durable_does_not(tmp_path, monkeypatch):
     import orchestrator.core.files as files
 
