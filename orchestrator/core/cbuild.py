@@ -38,6 +38,11 @@ def _build_dir() -> Path:
     return _PROCESS_DIR[0]
 
 
+# -ffp-contract=off: no fused multiply-adds, so a C mirror of Python arithmetic gives its bits
+# (cosim/exchange.c aero_update; gcc's ISO mode already does this, clang does not)
+FLAGS = ("-O3", "-shared", "-fPIC", "-std=c99", "-ffp-contract=off")
+
+
 def _compile(sources, target: Path) -> None:
     gcc = shutil.which("gcc") or shutil.which("cc")
     if gcc is None:
@@ -46,8 +51,7 @@ def _compile(sources, target: Path) -> None:
     fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
     os.close(fd)
     try:
-        proc = subprocess.run([gcc, "-O3", "-shared", "-fPIC", "-std=c99", "-o", tmp, *map(str, sources), "-lm"],
-                              capture_output=True, text=True)
+        proc = subprocess.run([gcc, *FLAGS, "-o", tmp, *map(str, sources), "-lm"], capture_output=True, text=True)
         if proc.returncode != 0:
             raise CompileError(f"gcc failed on {', '.join(map(str, sources))}: {proc.stderr[-2000:]}")
         os.chmod(tmp, 0o755)
@@ -63,7 +67,8 @@ def load(name: str, sources) -> ctypes.CDLL | None:
     key = (name, sources)
     if key not in _LOADED:
         try:
-            digest = hashlib.sha256(b"".join(s.read_bytes() for s in sources)).hexdigest()[:16]
+            blob = b"".join(s.read_bytes() for s in sources) + " ".join(FLAGS).encode()
+            digest = hashlib.sha256(blob).hexdigest()[:16]
             path = _build_dir() / f"{name}-{digest}.so"
             if not path.is_file():
                 _compile(sources, path)

@@ -56,6 +56,7 @@ def _create_temporary(path: Path, names: list) -> int:
     descriptor.  Its name is appended to ``names`` before the file exists, so an interrupt just
     after the creation (inside os.open, before it returned; CI saw one inside tempfile.mkstemp)
     still lets the caller remove it.  The folder is made when missing."""
+    made_folder = False
     for _ in range(100):
         names.append(path.parent / f".{path.name}.{secrets.token_hex(6)}")
         try:
@@ -64,7 +65,10 @@ def _create_temporary(path: Path, names: list) -> int:
             names.pop()
         except FileNotFoundError:
             names.pop()
+            if made_folder:
+                raise  # the folder went away again: not a name clash
             path.parent.mkdir(parents=True, exist_ok=True)
+            made_folder = True
     raise FileExistsError(f"{path.parent}: no free temporary name for {path.name}")
 
 

@@ -10,7 +10,8 @@
 /* The store's aerodynamic loads, computed here after each store step from its new outputs, for
  * the master (the sample's loads) and for the store's next inputs: physics/aero.py
  * AeroModel.loads on core/frames.py relative_wind_body, the same expressions in the same order
- * (IEEE double, no contraction into fused multiply-adds: -std=c99), so the same bits; the
+ * (IEEE double, no contraction into fused multiply-adds: core/cbuild.py compiles with
+ * -ffp-contract=off), so the same bits; the
  * Python stays the reference and the fallback (tests/cosim/test_exchange_aero.py compares them
  * to the last bit).  Units and signs are those of the Python: Z m up in A, velocities m/s, rates
  * rad/s in b, forces N along b, moments N m about the CG, angles rad. */
@@ -47,8 +48,12 @@ void aero_update(aero_t *a, const double *y)
     double V = sqrt(u * u + v * v + w * w);
     double alpha = atan2(w, u), beta = 0.0;
     if (V > 0) {
-        double sb = v / V;
-        beta = asin(sb > 1.0 ? 1.0 : (sb < -1.0 ? -1.0 : sb));
+        /* Python's max(-1.0, min(1.0, v / V)): min keeps its first argument unless the second
+         * is smaller, max likewise, so a NaN (an infinite velocity) becomes 1.0 there too */
+        double m = v / V;
+        m = (m < 1.0) ? m : 1.0;
+        m = (m > -1.0) ? m : -1.0;
+        beta = asin(m);
     }
     /* AeroModel.loads */
     double g;

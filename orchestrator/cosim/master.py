@@ -3,8 +3,9 @@
 Per communication step t -> t + h, Gauss-Seidel with input extrapolation
 (docs/DESIGN.md, "Coupling"; the connections are data, cosim/connections.py):
 
- 1. read the store outputs at t; the master computes the aerodynamic loads at t
-    (physics/aero.py) from them;
+ 1. read the store outputs at t; the aerodynamic loads at t from them (physics/aero.py;
+    with gcc computed in C by the store's exchange at the end of its step, cosim/exchange.c,
+    the same numbers);
  2. every observer sees the sample (clearance, history, blow-up guard:
     cosim/observers.py); the release ends at ``t_end_s`` or when an observer asks;
  3. ejector: the store's piston-point heights at t, with their rates as first input
@@ -160,10 +161,10 @@ def run_master(store, ejector, setup: ReleaseSetup, observers) -> MasterOutcome:
     forces = [0.0] * len(piston_wires)
     zero_ej = (0.0,) * P.n_ej_out
     s = _start_record(P, setup, observers)
-    loads_at, aero_wires = _loads_source(P, setup, aero_wires)
     e = P.eo.read() if ejector_on else zero_ej
     status, reason, n_steps = "ok", "", 0
     try:
+        loads_at, aero_wires = _loads_source(P, setup, aero_wires)
         while True:
             # 1. aerodynamic loads at t
             L = loads_at(s)

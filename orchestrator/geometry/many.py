@@ -26,10 +26,10 @@ def piece_digest(pieces) -> bytes:
     """SHA-1 of the pieces' vertices and triangles (their identity for the caches of this process)."""
     h = hashlib.sha1()
     for p in pieces:
-        h.update(np.ascontiguousarray(p.vertices).tobytes())
-        h.update(b"|")
-        h.update(np.ascontiguousarray(p.faces).tobytes())
-        h.update(b";")
+        v, f = np.ascontiguousarray(p.vertices, dtype=float), np.ascontiguousarray(p.faces, dtype=np.int64)
+        h.update(f"{len(v)},{len(f)};".encode())  # the sizes first: the bytes then parse one way only
+        h.update(v.tobytes())
+        h.update(f.tobytes())
     return h.digest()
 
 

@@ -142,11 +142,10 @@ class AeroData:
         if not self._carriage_interp:
             from scipy.interpolate import RegularGridInterpolator
 
-            for name in COEFFICIENTS:
-                self._carriage_interp[name] = RegularGridInterpolator(
-                    (self.carriage_mach, self.carriage_alpha), np.asarray(self.carriage[name], dtype=float),
-                    method="linear", bounds_error=True,
-                )
+            made = {name: RegularGridInterpolator(
+                (self.carriage_mach, self.carriage_alpha), np.asarray(self.carriage[name], dtype=float),
+                method="linear", bounds_error=True) for name in COEFFICIENTS}
+            self._carriage_interp.update(made)  # all at once: another thread never sees half of them
         return self._carriage_interp
 
     # -- ranges ---------------------------------------------------------------

@@ -27,6 +27,7 @@ own) are recorded with ``retry: true`` and run again when the campaign is resume
 from __future__ import annotations
 
 import ctypes
+import logging
 import math
 import multiprocessing as mp
 import multiprocessing.util as mp_util
@@ -46,6 +47,8 @@ from ..core.errors import InputError
 from ..core.files import json_safe, process_alive
 from ..core.threads import single_threaded_numerics
 from .tasks import FORMAT_VERSION, CaseRef, case_fingerprint
+
+logger = logging.getLogger(__name__)
 
 if TYPE_CHECKING:
     from ..cosim.simulator import ReleaseSimulator
@@ -320,7 +323,8 @@ class LocalPoolExecutor:
     def _start_quietly(self, case_ref: CaseRef):
         try:
             self.start(case_ref)
-        except Exception:
+        except Exception as exc:
+            logger.debug(f"the pool's early start failed ({type(exc).__name__}: {exc}); it starts again when used")
             self.close()
 
     def _join_starter(self):
@@ -375,6 +379,7 @@ class LocalPoolExecutor:
         self.salvaged = []
         pending = deque(tasks)
         inflight: dict = {}  # future -> its tasks (run_chunk)
+        ready: deque = deque()  # records of finished chunks not handed back yet
         isolate: set = set()  # run ids that were in flight when a worker died
         crashes: dict = {}
         try:
@@ -402,17 +407,18 @@ class LocalPoolExecutor:
                 done, _ = wait(list(inflight), return_when=FIRST_COMPLETED)
                 broken = []
                 for fut in done:
-                    chunk = inflight.pop(fut)
                     try:
                         recs = fut.result()
                     except (BrokenProcessPool, CancelledError):
-                        broken += chunk
+                        broken += inflight.pop(fut)
                         continue
                     except Exception as exc:  # pickling trouble and the like: recorded, not raised
-                        recs = [failed_record(t, f"{type(exc).__name__}: {exc}", retry=True) for t in chunk]
-                    for t in chunk:
+                        recs = [failed_record(t, f"{type(exc).__name__}: {exc}", retry=True) for t in inflight[fut]]
+                    ready.extend(recs)  # before the future leaves inflight: an interrupt salvages them
+                    for t in inflight.pop(fut):
                         isolate.discard(t["run_id"])
-                    yield from recs
+                while ready:
+                    yield ready.popleft()
                 if broken:
                     # a dead worker breaks every future still in the pool
                     broken += [t for chunk in inflight.values() for t in chunk]
@@ -439,10 +445,11 @@ class LocalPoolExecutor:
             pool, self._pool = self._pool, None
             if pool is not None:
                 pool.shutdown(wait=True, cancel_futures=True)
-            self.salvaged = []
+            self.salvaged = list(ready)  # finished, not handed back (a chunk's later records)
+            seen = {r.get("run_id") for r in self.salvaged}
             for fut in inflight:
                 if fut.done() and not fut.cancelled() and fut.exception() is None:
-                    self.salvaged.extend(fut.result())
+                    self.salvaged += [r for r in fut.result() if r.get("run_id") not in seen]
             raise
 
     def close(self):

@@ -66,6 +66,22 @@ def test_c_loads_are_the_python_loads_to_the_bit(blend):
     assert c[7] == 0.0  # beta_S
 
 
+def test_c_loads_follow_python_on_non_finite_states():
+    """An infinite or NaN velocity (a blown-up state, before the guard ends the release): the
+    same values, NaN where Python has NaN (Python's clamp of v/V turns a NaN into 1.0)."""
+    case = load_case(CASE)
+    model = AeroModel(case.aero_data(case.condition()), 0.95, math.radians(1.3))
+    V, alpha_A, rho = 300.0, math.radians(1.3), 1.06
+    a = exchange.aero_struct(model, V, alpha_A, rho, STORE_OUTPUTS, ())
+    base = {n: 0.0 for n in STORE_OUTPUTS}
+    for changes in ({"q0": 1.0, "vX": -math.inf, "vY": math.inf}, {"q0": 1.0, "vX": 1e200, "vY": 1e200},
+                    {"q0": 1.0, "vX": math.nan}, {"q0": 0.5, "q1": 0.5, "q2": 0.6, "q3": 0.3, "vX": -math.inf,
+                                                 "vY": 1.0}):
+        y = [{**base, **changes}[n] for n in STORE_OUTPUTS]
+        c, py = exchange.c_loads(a, y), _python_loads(model, y, V, alpha_A, rho)
+        assert np.array_equal(np.array(c), np.array(py), equal_nan=True), (changes, c, py)
+
+
 def _release(monkeypatch, c_aero: bool, cond_changes: dict):
     if not c_aero:
         monkeypatch.setattr(exchange.Exchange, "attach_aero", lambda self, *a, **k: False)

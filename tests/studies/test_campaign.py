@@ -285,6 +285,31 @@ def test_a_task_that_kills_its_worker_is_isolated_and_recorded_failed():
     assert all(r["status"] == "ok" for k, r in by_id.items() if k != tasks[5]["run_id"])
 
 
+def _quick(case_ref, task):
+    """A stand-in release that takes 10 ms and leaves a marker file when it has finished."""
+    time.sleep(0.01)
+    Path(task["condition"]["markers"], task["run_id"]).touch()
+    return {"run_id": task["run_id"], "status": "ok", "reason": "", "pid": os.getpid()}
+
+
+def test_closing_the_stream_mid_chunk_hands_back_every_finished_release(tmp_path):
+    """Releases go to the pool in chunks: when the consumer stops (Ctrl-C closes the stream) after
+    the first record of a chunk, the chunk's other records and every other finished chunk are in
+    ``salvaged``, each once: exactly the releases that finished."""
+    tasks = [{"run_id": f"{i:064d}", "label": "fine", "stage": "x", "point": "p",
+              "condition": {"markers": str(tmp_path)}, "meta": {}} for i in range(16)]
+    with LocalPoolExecutor(1, fn=_quick) as ex:
+        assert ex.chunk_size(len(tasks)) == 4
+        gen = ex.map_unordered(CaseRef("/nonexistent-case"), tasks)
+        got = [next(gen)]
+        time.sleep(0.5)  # the other chunk in flight finishes meanwhile
+        gen.close()
+        ids = [r["run_id"] for r in got + ex.salvaged]
+    finished = {p.name for p in tmp_path.iterdir()}
+    assert len(ids) == len(set(ids)) and set(ids) == finished
+    assert len(finished) >= 5  # the first chunk of four and more: records beyond the one taken
+
+
 # -- interrupting a real campaign (a subprocess, as from the shell) ---------------------------------------------
 
 def _start(case, out, *extra):
