@@ -7,7 +7,9 @@ Measured in the same run, on the SPICE nominal release:
   baseline B: the same through prebuilt ctypes arrays (orchestrator.cosim.fmu.RealPort);
   master:     ReleaseSimulator.run (coupling + aero + clearance + d_min
               refinement), per communication step, and the wall time of one
-              nominal release (without and with the time history).
+              nominal release (without and with the time history);
+  loads:      the same release with the aerodynamic loads computed in Python (the path
+              without gcc) against the C loads of the store's exchange, interleaved.
 Prints the ratios master / baseline.  Run: .venv/bin/python benchmarks/bench_release.py
 """
 
@@ -35,6 +37,22 @@ def best(fn, repeat=7):
     return b, out
 
 
+def loads_in_c_against_python(sim, cond, rounds: int = 7) -> tuple[float, float]:
+    """Best time of one release with the C loads and with the Python loads, interleaved."""
+    from orchestrator.cosim import exchange
+
+    attach = exchange.Exchange.attach_aero
+    c, py = [], []
+    for _ in range(rounds):
+        c.append(best(lambda: sim.run(cond, record=False), 3)[0])
+        exchange.Exchange.attach_aero = lambda self, *a, **k: False
+        try:
+            py.append(best(lambda: sim.run(cond, record=False), 3)[0])
+        finally:
+            exchange.Exchange.attach_aero = attach
+    return min(c), min(py)
+
+
 def main():
     case = load_case(ROOT / "cases" / "f16_spice")
     sim = ReleaseSimulator(case)
@@ -42,6 +60,7 @@ def main():
     sim.run(cond, record=False)  # caches: wing stiffness for the efficiency, geometry
     t_rel, res = best(lambda: sim.run(cond, record=False))
     t_rec, _ = best(lambda: sim.run(cond, record=True))
+    t_c, t_py = loads_in_c_against_python(sim, cond)
     n = res.summary.n_steps
     h_stroke = case.spec.simulation.step_stroke_s
 
@@ -94,6 +113,8 @@ def main():
           f"x{t_rel / t_a:4.2f} of A, x{t_rel / t_b:4.2f} of B")
     print(f"  one nominal release, no history        : {t_rel * 1e3:7.1f} ms")
     print(f"  one nominal release, with history      : {t_rec * 1e3:7.1f} ms")
+    print(f"  loads in C (exchange.c) against Python : {t_c * 1e3:7.2f} ms against {t_py * 1e3:.2f} ms a release, "
+          f"x{t_c / t_py:4.2f}")
 
 
 if __name__ == "__main__":
