@@ -10,7 +10,8 @@ over the difference of steps, so its set-up (extraction, instantiation) cancels.
 The project's master runs the SPICE nominal release in full: coupling, aerodynamics, the
 clearance of 6 parts, the d_min refinement, the summary; its cost per communication step is the
 release's CPU time over its steps (set-up included, the FMUs already instantiated, as a campaign
-worker runs them).  Best of several repeats, interleaved, CPU time of this process.
+worker runs them).  Best of several repeats, interleaved, CPU time of this process; and the
+ratio of each round on its own (its median and range), since the host's speed drifts.
 
 Prints both, the ratio master / FMPy-SSP (aim: below 1), and the releases per second of one
 core with and without the time history (aims: 150 and 100).
@@ -85,15 +86,20 @@ def main():
     sim.run(cond, record=True)
     best = {"ssp_short": 1e9, "ssp_long": 1e9, "master": 1e9, "master_hist": 1e9}
     n_steps = 0
+    rounds = []  # (FMPy's marginal step, the master's step) of each round
     for _ in range(REPEATS):
-        best["ssp_short"] = min(best["ssp_short"], cpu(lambda: simulate_ssp(str(ssp), stop_time=short, step_size=h)))
-        best["ssp_long"] = min(best["ssp_long"], cpu(lambda: simulate_ssp(str(ssp), stop_time=long, step_size=h)))
+        a = cpu(lambda: simulate_ssp(str(ssp), stop_time=short, step_size=h))
+        b = cpu(lambda: simulate_ssp(str(ssp), stop_time=long, step_size=h))
         t0 = time.process_time()
         res = sim.run(cond, record=False)
-        best["master"] = min(best["master"], time.process_time() - t0)
+        m = time.process_time() - t0
         n_steps = res.summary.n_steps
+        rounds.append(((b - a) / ((long - short) / h), m / n_steps))
+        best["ssp_short"], best["ssp_long"], best["master"] = (min(best["ssp_short"], a), min(best["ssp_long"], b),
+                                                              min(best["master"], m))
         best["master_hist"] = min(best["master_hist"], cpu(lambda: sim.run(cond, record=True)))
     sim.close()
+    per_round = sorted(m / f for f, m in rounds)
     ssp_step = (best["ssp_long"] - best["ssp_short"]) / ((long - short) / h)
     master_step = best["master"] / n_steps
     print(f"FMPy {__import__('fmpy').__version__} simulate_ssp, the two bare FMUs coupled at 1 ms: "
@@ -101,6 +107,8 @@ def main():
     print(f"storesep master, SPICE nominal release ({n_steps} steps, aero + clearance + refinement): "
           f"{master_step * 1e6:7.1f} us per communication step")
     print(f"ratio master / FMPy-SSP: {master_step / ssp_step:5.2f}   (aim: below 1.0)")
+    print(f"  the same ratio round by round (each round's three runs back to back, the host drifts): median "
+          f"{per_round[len(per_round) // 2]:.2f}, from {per_round[0]:.2f} to {per_round[-1]:.2f}")
     print(f"one release without history: {best['master'] * 1e3:6.2f} ms = {1 / best['master']:6.1f} releases/s "
           f"on one core (aim 150)")
     print(f"one release with history:    {best['master_hist'] * 1e3:6.2f} ms = {1 / best['master_hist']:6.1f} "
