@@ -145,3 +145,81 @@ int exchange_step(exchange_t *x, double t, double h, int set_inputs)
     }
     return 0;
 }
+
+/* cosim/master.py's step loop for the common release (its steps 3 and 4 and the vent test, in
+ * the same order with the same arithmetic), run for several communication steps per call;
+ * cosim/master.py _run_chunked drives it and hands the observers the samples it recorded.  The
+ * Python loop stays the reference and the path for other observers (tests compare the two).
+ * Indices: ej_u/ej_src/ej_rate: ejector input <- store output value / its rate; pist_u/pist_imp:
+ * store piston input <- the ejector's impulse output whose increase over the step, divided by
+ * it, is the mean force; iy_X/iy_Y/iy_Z: the store position outputs (the blow-up guard). */
+typedef struct {
+    exchange_t *st, *ej;
+    int n_ej_in, ej_u[4], ej_src[4], ej_rate[4];
+    int n_pist, pist_u[4], pist_imp[4];
+    double impulse_prev[4], forces[4];
+    int i_F_fwd, i_F_aft, iy_X, iy_Y, iy_Z;
+    double h, h_stroke, h_free, t_end, t;
+    int stroking, ejector_on, ej_mode, st_interp, has_prev, n_steps;
+    double *times; /* per sample (index n_steps), rec_cap rows */
+    unsigned char *strokes; /* per sample: a piston still pushing */
+    size_t cap;
+    int fail; /* 0, or 1 the ejector's exchange failed, 2 the store's: its code in fail_code */
+    int fail_code;
+    int blowup; /* the last sample is one BlowUpGuard refuses */
+} loop_t;
+
+/* Up to max_steps steps from the current sample.  Returns early, after the step that made it,
+ * at t_end, at a sample the blow-up guard refuses, when the pistons have vented (stop_on_vent),
+ * or before a failing FMU call's step is counted (fail set).  Returns the steps taken. */
+int loop_steps(loop_t *L, int max_steps, int stop_on_vent)
+{
+    int k;
+    for (k = 0; k < max_steps; k++) {
+        if (L->t >= L->t_end - 1e-12 || (size_t)L->n_steps + 1 >= L->cap) break;
+        double rest = L->t_end - L->t;
+        double h = (rest < L->h) ? rest : L->h; /* Python's min(h, t_end - t) */
+        L->h = h;
+        const double *y = L->st->y;
+        if (L->stroking) {
+            double *u = (double *)L->ej->u, *du = (double *)L->ej->du;
+            for (int i = 0; i < L->n_ej_in; i++) {
+                u[L->ej_u[i]] = y[L->ej_src[i]];
+                du[L->ej_u[i]] = y[L->ej_rate[i]];
+            }
+            int f = exchange_step(L->ej, L->t, h, L->ej_mode);
+            if (f) { L->fail = 1; L->fail_code = f; return k; }
+            for (int i = 0; i < L->n_pist; i++) {
+                double ek = L->ejector_on ? L->ej->y[L->pist_imp[i]] : 0.0;
+                L->forces[i] = (ek - L->impulse_prev[i]) / h;
+                L->impulse_prev[i] = ek;
+            }
+        }
+        double *su = (double *)L->st->u;
+        for (int i = 0; i < L->n_pist; i++) su[L->pist_u[i]] = L->forces[i];
+        int f = exchange_step(L->st, L->t, h, (L->has_prev && L->st_interp) ? 2 : 1);
+        if (f) { L->fail = 2; L->fail_code = f; return k; }
+        L->has_prev = 1;
+        L->t += h;
+        L->n_steps++;
+        int vented = 0;
+        if (L->stroking && L->t > 2 * L->h_stroke) {
+            double Ff = L->ejector_on ? L->ej->y[L->i_F_fwd] : 0.0, Fa = L->ejector_on ? L->ej->y[L->i_F_aft] : 0.0;
+            int any = 0;
+            for (int i = 0; i < L->n_pist; i++) any |= (L->forces[i] != 0.0);
+            if (Ff == 0.0 && Fa == 0.0 && !any) {
+                L->stroking = 0;
+                L->h = L->h_free;
+                for (int i = 0; i < L->n_pist; i++) L->forces[i] = 0.0;
+                vented = 1;
+            }
+        }
+        L->times[L->n_steps] = L->t;
+        L->strokes[L->n_steps] = (unsigned char)L->stroking;
+        const double *z = L->st->y;
+        double X = z[L->iy_X], Y = z[L->iy_Y], Z = z[L->iy_Z];
+        if (!(isfinite(X) && isfinite(Z) && fabs(X) + fabs(Y) + fabs(Z) < 1e4)) { L->blowup = 1; return k + 1; }
+        if (vented && stop_on_vent) return k + 1;
+    }
+    return k;
+}

@@ -39,6 +39,38 @@ class _Aero(ctypes.Structure):
 AERO_STATE = ("Z", "vX", "vY", "vZ", "q0", "q1", "q2", "q3", "p", "q", "r")
 
 
+class Loop(ctypes.Structure):
+    """exchange.c loop_t: cosim/master.py's step loop run in C (see there)."""
+
+    _fields_ = [("st", ctypes.c_void_p), ("ej", ctypes.c_void_p),
+                ("n_ej_in", ctypes.c_int), ("ej_u", ctypes.c_int * 4), ("ej_src", ctypes.c_int * 4),
+                ("ej_rate", ctypes.c_int * 4),
+                ("n_pist", ctypes.c_int), ("pist_u", ctypes.c_int * 4), ("pist_imp", ctypes.c_int * 4),
+                ("impulse_prev", ctypes.c_double * 4), ("forces", ctypes.c_double * 4),
+                ("i_F_fwd", ctypes.c_int), ("i_F_aft", ctypes.c_int), ("iy_X", ctypes.c_int), ("iy_Y", ctypes.c_int),
+                ("iy_Z", ctypes.c_int),
+                ("h", ctypes.c_double), ("h_stroke", ctypes.c_double), ("h_free", ctypes.c_double),
+                ("t_end", ctypes.c_double), ("t", ctypes.c_double),
+                ("stroking", ctypes.c_int), ("ejector_on", ctypes.c_int), ("ej_mode", ctypes.c_int),
+                ("st_interp", ctypes.c_int), ("has_prev", ctypes.c_int), ("n_steps", ctypes.c_int),
+                ("times", ctypes.c_void_p), ("strokes", ctypes.c_void_p), ("cap", ctypes.c_size_t),
+                ("fail", ctypes.c_int), ("fail_code", ctypes.c_int), ("blowup", ctypes.c_int)]
+
+    def start(self, store_x: "Exchange", ejector_x: "Exchange", capacity: int) -> None:
+        """Bind the two exchanges; sample 0 (t = 0, a piston pushing) recorded."""
+        self._keep = (store_x, ejector_x)
+        self.st, self.ej = store_x._addr, ejector_x._addr
+        self.time_buf = (ctypes.c_double * capacity)()
+        self.stroke_buf = (ctypes.c_ubyte * capacity)()
+        self.times, self.strokes, self.cap = ctypes.addressof(self.time_buf), ctypes.addressof(self.stroke_buf), capacity
+        self.stroking = self.stroke_buf[0] = 1
+        self._steps = _library().loop_steps
+        self._addr = ctypes.addressof(self)
+
+    def steps(self, n: int, stop_on_vent: bool) -> int:
+        return self._steps(self._addr, n, int(stop_on_vent))
+
+
 def aero_struct(model, V: float, alpha_A: float, rho: float, output_names, wires) -> _Aero:
     """exchange.c's parameters of the AeroModel ``model`` at airspeed V (m/s), alpha_A (rad) and
     density rho (kg/m^3), for store outputs named ``output_names`` and ``wires`` (store input
@@ -89,6 +121,8 @@ def _library():
             lib.exchange_step.restype = ctypes.c_int
             lib.aero_update.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
             lib.aero_update.restype = None
+            lib.loop_steps.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int]
+            lib.loop_steps.restype = ctypes.c_int
         _LIB.append(lib)
     return _LIB[0]
 

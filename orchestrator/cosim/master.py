@@ -32,10 +32,11 @@ import math
 from dataclasses import dataclass, field
 
 from ..core.frames import relative_wind_body
+from .exchange import Loop
 from .connections import (AERO_INPUTS, CONNECTIONS, EJECTOR_INPUTS, EJECTOR_OPTIONAL_OUTPUTS, EJECTOR_OUTPUTS,
                           MEAN_OVER_STEP, STORE_INPUTS, STORE_OUTPUTS, VALUE_WITH_DERIVATIVE)
 from .fmu import FMUCallError
-from .observers import Stop, StoreOutputs
+from .observers import BlowUpGuard, ClearanceObserver, ReleaseError, Stop, StoreOutputs
 from .setup import ReleaseSetup
 
 # The aerodynamic loads with aero switched off: no force, no moment, no coefficients.
@@ -145,10 +146,29 @@ def _open(S, E, setup: ReleaseSetup, notes: list) -> _Ports:
 def run_master(store, ejector, setup: ReleaseSetup, observers) -> MasterOutcome:
     """Step one release (see the module docstring).  ``store``, ``ejector``: FMUInstance
     objects; they are reset and set up here.  An FMU error or a refusal by an observer
-    ends the release with status "failed" and its reason; it is not raised."""
+    ends the release with status "failed" and its reason; it is not raised.
+
+    The loop runs in C for the common release (both exchanges compiled, the loads computed in
+    C or none, the observers the clearance observer and the blow-up guard: _run_chunked); any
+    other release, a time history among them, runs the Python loop (_run_python), the
+    reference: the tests compare the two to the last bit."""
     notes: list = []
     P = _open(store, ejector, setup, notes)
-    ej_wires, piston_wires, aero_wires = P.wiring.ejector_in, P.wiring.pistons, P.wiring.aero
+    s = _start_record(P, setup, observers)
+    try:
+        loads_at, aero_wires = _loads_source(P, setup, P.wiring.aero)
+        loop = _compiled_loop(P, setup, observers, aero_wires)
+    except Exception as exc:  # as inside the loop: recorded, not raised
+        return MasterOutcome("failed", f"{type(exc).__name__}: {exc}", 0, 0.0, 0.0, True, notes)
+    if loop is not None:
+        return MasterOutcome(*_run_chunked(P, setup, observers, loop, s), notes)
+    return MasterOutcome(*_run_python(P, setup, observers, s, loads_at, aero_wires), notes)
+
+
+def _run_python(P: _Ports, setup: ReleaseSetup, observers, s, loads_at, aero_wires) -> tuple:
+    """The step loop (the module docstring): (status, reason, steps, end time, impulse delivered,
+    still stroking)."""
+    ej_wires, piston_wires = P.wiring.ejector_in, P.wiring.pistons
     ej_values, ej_derivs, st_values, st_derivs = P.ei.values, P.ei.derivs, P.si.values, P.si.derivs
     store_step, ejector_step = P.store_exchange.step, P.ejector_exchange.step
     ejector_on = setup.ejector_on
@@ -160,11 +180,9 @@ def run_master(store, ejector, setup: ReleaseSetup, observers) -> MasterOutcome:
     impulse_prev = [0.0] * len(piston_wires)
     forces = [0.0] * len(piston_wires)
     zero_ej = (0.0,) * P.n_ej_out
-    s = _start_record(P, setup, observers)
     e = P.eo.read() if ejector_on else zero_ej
     status, reason, n_steps = "ok", "", 0
     try:
-        loads_at, aero_wires = _loads_source(P, setup, aero_wires)
         while True:
             # 1. aerodynamic loads at t
             L = loads_at(s)
@@ -219,7 +237,75 @@ def run_master(store, ejector, setup: ReleaseSetup, observers) -> MasterOutcome:
     except Exception as exc:  # FMU error or blow-up: recorded, not raised, for campaigns
         status = "failed"
         reason = f"{type(exc).__name__}: {exc}"
-    return MasterOutcome(status, reason, n_steps, t, float(sum(impulse_prev)), stroking, notes)
+    return status, reason, n_steps, t, float(sum(impulse_prev)), stroking
+
+
+def _compiled_loop(P: _Ports, setup: ReleaseSetup, observers, aero_wires):
+    """exchange.Loop set up for this release, or None when the release needs the Python loop
+    (see run_master)."""
+    if not (len(observers) == 2 and type(observers[0]) is ClearanceObserver and type(observers[1]) is BlowUpGuard
+            and P.store_exchange.compiled and P.ejector_exchange.compiled
+            and (setup.aero is None or not aero_wires)  # the loads in C, or none (inputs left at 0)
+            and len(P.wiring.ejector_in) <= 4 and len(P.wiring.pistons) <= 4):
+        return None
+    L = Loop()
+    w = P.wiring
+    L.n_ej_in = len(w.ejector_in)
+    for n, (i, src, rate) in enumerate(w.ejector_in):
+        L.ej_u[n], L.ej_src[n], L.ej_rate[n] = i, src, rate
+    L.n_pist = len(w.pistons)
+    for n, (i, j, k) in enumerate(w.pistons):
+        assert i == n  # forces[i] of the Python loop
+        L.pist_u[n], L.pist_imp[n] = j, k
+    L.i_F_fwd, L.i_F_aft = P.i_F_fwd, P.i_F_aft
+    L.iy_X, L.iy_Y, L.iy_Z = (STORE_OUTPUTS.index(n) for n in ("X", "Y", "Z"))
+    L.h = L.h_stroke = setup.steps.stroke_s
+    L.h_free, L.t_end, L.t = setup.steps.free_s, setup.steps.t_end_s, 0.0
+    L.ejector_on, L.ej_mode, L.st_interp = int(setup.ejector_on), 2 if P.ej_interp else 1, int(P.st_interp)
+    L.start(P.store_exchange, P.ejector_exchange, _max_samples(setup) + 1)
+    return L
+
+
+def _run_chunked(P: _Ports, setup: ReleaseSetup, observers, L, s) -> tuple:
+    """_run_python's loop stepped in C (exchange.c loop_steps), several steps per call: the
+    clearance observer is handed the samples in order and checks its stop rule at the same
+    samples as in the Python loop; a chunk ends where that check falls, at the vent, or at
+    t_end, so no step is taken past a stop; the blow-up guard's test is made in C after each
+    step (and here on sample 0).  Same return as _run_python."""
+    clearance, guard = observers
+    t_end = setup.steps.t_end_s
+    status, reason = "ok", ""
+    try:
+        n = clearance.sample_many([0.0], [1])[1]  # n: samples handed to the observers
+        guard.sample(0.0, s, None, None, True)
+        while True:
+            m = L.n_steps + 1
+            asked, used = clearance.sample_many(L.time_buf[n:m], L.stroke_buf[n:m])
+            n += used
+            if L.blowup and n == m:  # the guard, after the clearance observer, at the last sample
+                raise ReleaseError(f"numerical blow-up at t = {L.time_buf[m - 1]:.4f} s")
+            at_end = L.time_buf[n - 1] >= t_end - 1e-12
+            if at_end and not asked:
+                asked = _finish(observers)
+            if asked:
+                reason, t, k = _stop(asked, observers, L.time_buf[:m], n - 1)
+                return status, reason, k, t, float(sum(L.impulse_prev[:L.n_pist])), bool(L.stroking)
+            if at_end:
+                break
+            if L.fail:
+                exchange = P.ejector_exchange if L.fail == 1 else P.store_exchange
+                exchange._raise(L.fail_code)
+            if L.stroking:
+                taken = L.steps(1 << 30, True)
+            else:
+                taken = L.steps(max(1, clearance.samples_to_next_check()), False)
+            if not taken and not L.fail:
+                raise ReleaseError(f"the compiled step loop stopped at t = {L.t:.4f} s before t_end")
+    except Exception as exc:  # FMU error or blow-up: recorded, not raised, for campaigns
+        status = "failed"
+        reason = f"{type(exc).__name__}: {exc}"
+    k = max(clearance.n_samples - 1, 0)  # the sample the release failed at, as in the Python loop
+    return status, reason, k, L.time_buf[k], float(sum(L.impulse_prev[:L.n_pist])), bool(L.stroking)
 
 
 def _loads_source(P: _Ports, setup: ReleaseSetup, wires: tuple):

@@ -112,6 +112,31 @@ class ClearanceObserver(Observer):
             return None
         return self.check_stop()
 
+    def sample_many(self, times, stroking) -> tuple:
+        """``sample`` for several samples in order (the master's compiled loop, cosim/master.py
+        _run_chunked): (what the first sample that asks for something asked, the samples taken,
+        that one included), or (None, all of them).  The stop rule is checked at exactly the
+        samples ``sample`` would check it at."""
+        for i, (t, f) in enumerate(zip(times, stroking)):
+            f = bool(f)
+            self.times.append(t)
+            self.stroking.append(f)
+            self._n += 1
+            if f or self._n - self._checked < self.CHECK_EVERY:
+                continue
+            why = self.check_stop()
+            if why:
+                return why, i + 1
+        return None, len(times)
+
+    @property
+    def n_samples(self) -> int:
+        return self._n
+
+    def samples_to_next_check(self) -> int:
+        """Samples after the stroke until the stop rule is checked next (at least 1)."""
+        return max(1, self._checked + self.CHECK_EVERY - self._n)
+
     @property
     def sweep(self) -> TrajectorySweep:
         """The sweep of every sample so far (geometry/sweep.py)."""

@@ -1,0 +1,121 @@
+"""The master's step loop in C (cosim/exchange.c loop_steps, driven by cosim/master.py
+_run_chunked) against the Python loop (_run_python), the reference: the same release to the
+last bit (summary, samples, end time and reason) over the conditions a campaign runs, with the
+aerodynamics or the ejector off, with the steps halved, and when a release fails."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+
+import pytest
+
+from orchestrator.case.loader import load_case
+from orchestrator.core.files import json_safe
+from orchestrator.cosim import master
+from orchestrator.cosim.simulator import ReleaseSimulator
+from orchestrator.studies.envelope import envelope_points
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None and shutil.which("cc") is None,
+                                reason="no C compiler: the Python loop is the only one")
+
+CASE = "cases/f16_spice"
+
+
+def _summary(res) -> str:
+    d = json_safe(dataclasses.asdict(res.summary))
+    d.pop("wall_time_s", None)
+    return json.dumps(d, sort_keys=True)
+
+
+def _both(sim, monkeypatch, cond, **kw):
+    used = []
+    real = master._compiled_loop
+
+    def spy(*a, **k):
+        used.append(real(*a, **k))
+        return used[-1]
+
+    monkeypatch.setattr(master, "_compiled_loop", spy)
+    fast = sim.run(cond, record=False, **kw)
+    monkeypatch.setattr(master, "_compiled_loop", lambda *a, **k: None)
+    slow = sim.run(cond, record=False, **kw)
+    monkeypatch.setattr(master, "_compiled_loop", real)
+    assert used and used[-1] is not None  # the compiled loop ran
+    return fast, slow
+
+
+def _conditions(case):
+    pts = envelope_points(case, {"mach": [0.8, 0.95], "altitude_ft": [5000, 25000, 40000]})
+    conds = [case.condition(**p.changes()) for p in pts]
+    nominal = case.condition()
+    conds += [case.condition(aero_deltas={"Cn": 0.25, "Cm": -0.25, "Cl": 0.1}),
+              case.condition(aero_deltas={"CY": -0.2, "CZ": 0.3}, load_factor=2.0),
+              case.condition(ejection_efficiency=0.7), case.condition(aircraft_weight_delta_kg=-1360.0),
+              case.condition(blend="step"), nominal]
+    return conds
+
+
+def test_the_compiled_loop_is_the_python_loop_over_a_campaigns_conditions(monkeypatch):
+    case = load_case(CASE)
+    with ReleaseSimulator(case) as sim:
+        for cond in _conditions(case):
+            fast, slow = _both(sim, monkeypatch, cond)
+            assert _summary(fast) == _summary(slow), cond
+
+
+@pytest.mark.parametrize("kw", [{"aero_on": False}, {"ejector_on": False}, {"steps_scale": 0.5},
+                                {"simulation": {"t_end_s": 0.08}}])
+def test_the_compiled_loop_is_the_python_loop_off_the_beaten_path(monkeypatch, kw):
+    case = load_case(CASE)
+    with ReleaseSimulator(case) as sim:
+        fast, slow = _both(sim, monkeypatch, case.condition(), **kw)
+        assert _summary(fast) == _summary(slow)
+        assert fast.summary.status == "ok"
+
+
+def test_a_blow_up_fails_both_loops_at_the_same_sample(monkeypatch):
+    """A store of a milligram under the ejector's force leaves every sensible range at once: the
+    blow-up guard refuses the same sample in both loops, with the same reason."""
+    case = load_case(CASE)
+    with ReleaseSimulator(case) as sim:
+        fast, slow = _both(sim, monkeypatch, case.condition(), store_overrides={"m": 1e-6})
+    assert fast.summary.status == slow.summary.status == "failed"
+    assert fast.summary.reason == slow.summary.reason and "blow-up" in fast.summary.reason
+    assert fast.summary.n_steps == slow.summary.n_steps and fast.summary.t_final_s == slow.summary.t_final_s
+    assert _summary(fast) == _summary(slow)
+
+
+def test_a_time_history_or_another_observer_takes_the_python_loop(monkeypatch):
+    case = load_case(CASE)
+    with ReleaseSimulator(case) as sim:
+        used = []
+        real = master._compiled_loop
+        monkeypatch.setattr(master, "_compiled_loop", lambda *a, **k: used.append(real(*a, **k)) or used[-1])
+        sim.run(case.condition(), record=True)
+    assert used == [None]
+
+
+@pytest.mark.parametrize("variant", ["PyConstantForceEjector", "PyEjectorInterp", "PyEjectorMisfire"])
+def test_the_compiled_loop_is_the_python_loop_with_other_ejectors(monkeypatch, py_ejectors, variant):
+    """pythonfmu ejectors: one of constant force, one that refuses input derivatives (held inputs),
+    one whose fmi2DoStep fails (the release fails at the same sample with the FMU's message; a
+    fresh simulator for each loop, since the FMU is unusable after its fatal error)."""
+    case = load_case(CASE).with_simulation(t_end_s=0.15)
+    real = master._compiled_loop
+    out = []
+    for loop in (real, lambda *a, **k: None):
+        used = []
+        monkeypatch.setattr(master, "_compiled_loop", lambda *a, **k: used.append(loop(*a, **k)) or used[-1])
+        sim = ReleaseSimulator(case, ejector_fmu=py_ejectors[variant])
+        try:
+            out.append(sim.run(case.condition(), record=False))
+        finally:
+            sim.close()
+        assert (used[-1] is None) == (loop is not real)
+    monkeypatch.setattr(master, "_compiled_loop", real)
+    fast, slow = out
+    assert _summary(fast) == _summary(slow)
+    if variant == "PyEjectorMisfire":
+        assert fast.summary.status == "failed" and "misfire" in fast.summary.reason
