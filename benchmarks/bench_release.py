@@ -8,8 +8,9 @@ Measured in the same run, on the SPICE nominal release:
   master:     ReleaseSimulator.run (coupling + aero + clearance + d_min
               refinement), per communication step, and the wall time of one
               nominal release (without and with the time history);
-  loads:      the same release with the aerodynamic loads computed in Python (the path
-              without gcc) against the C loads of the store's exchange, interleaved.
+  variants:   the same release with the step loop and the aerodynamic loads in Python (the
+              path without gcc), with the loop in Python and the loads in C (a release that
+              records its time history), and both in C (a campaign's release), interleaved.
 Prints the ratios master / baseline.  Run: .venv/bin/python benchmarks/bench_release.py
 """
 
@@ -37,20 +38,24 @@ def best(fn, repeat=7):
     return b, out
 
 
-def loads_in_c_against_python(sim, cond, rounds: int = 7) -> tuple[float, float]:
-    """Best time of one release with the C loads and with the Python loads, interleaved."""
-    from orchestrator.cosim import exchange
+def loop_and_loads_variants(sim, cond, rounds: int = 7) -> dict:
+    """Best time of one release: {"C loop": the step loop and the loads in C (a campaign's
+    release), "Python loop": the loop in Python, the loads in C (a release with its time history),
+    "Python loads": both in Python (no gcc)}, interleaved round by round."""
+    from orchestrator.cosim import exchange, master
 
-    attach = exchange.Exchange.attach_aero
-    c, py = [], []
+    attach, compiled = exchange.Exchange.attach_aero, master._compiled_loop
+    variants = {"C loop": (attach, compiled), "Python loop": (attach, lambda *a, **k: None),
+                "Python loads": (lambda self, *a, **k: False, lambda *a, **k: None)}
+    best_of = {k: float("inf") for k in variants}
     for _ in range(rounds):
-        c.append(best(lambda: sim.run(cond, record=False), 3)[0])
-        exchange.Exchange.attach_aero = lambda self, *a, **k: False
-        try:
-            py.append(best(lambda: sim.run(cond, record=False), 3)[0])
-        finally:
-            exchange.Exchange.attach_aero = attach
-    return min(c), min(py)
+        for name, (a, c) in variants.items():
+            exchange.Exchange.attach_aero, master._compiled_loop = a, c
+            try:
+                best_of[name] = min(best_of[name], best(lambda: sim.run(cond, record=False), 3)[0])
+            finally:
+                exchange.Exchange.attach_aero, master._compiled_loop = attach, compiled
+    return best_of
 
 
 def main():
@@ -60,7 +65,7 @@ def main():
     sim.run(cond, record=False)  # caches: wing stiffness for the efficiency, geometry
     t_rel, res = best(lambda: sim.run(cond, record=False))
     t_rec, _ = best(lambda: sim.run(cond, record=True))
-    t_c, t_py = loads_in_c_against_python(sim, cond)
+    variants = loop_and_loads_variants(sim, cond)
     n = res.summary.n_steps
     h_stroke = case.spec.simulation.step_stroke_s
 
@@ -113,8 +118,10 @@ def main():
           f"x{t_rel / t_a:4.2f} of A, x{t_rel / t_b:4.2f} of B")
     print(f"  one nominal release, no history        : {t_rel * 1e3:7.1f} ms")
     print(f"  one nominal release, with history      : {t_rec * 1e3:7.1f} ms")
-    print(f"  loads in C (exchange.c) against Python : {t_c * 1e3:7.2f} ms against {t_py * 1e3:.2f} ms a release, "
-          f"x{t_c / t_py:4.2f}")
+    base = variants["Python loads"]
+    for name, what in (("Python loads", "step loop and loads in Python (baseline)"),
+                       ("Python loop", "step loop in Python, loads in C"), ("C loop", "step loop and loads in C")):
+        print(f"  {what:39s}: {variants[name] * 1e3:7.2f} ms a release, x{variants[name] / base:4.2f}")
 
 
 if __name__ == "__main__":
