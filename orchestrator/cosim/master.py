@@ -20,6 +20,10 @@ The step is ``steps.stroke_s`` while either piston pushes and ``steps.free_s`` o
 both have stopped (after at least two steps, both piston forces exactly 0); a vented
 ejector is not stepped again.
 
+A campaign's release runs this loop in C (cosim/exchange.c loop_steps, several steps per call,
+the observers handed the samples after each call; run_master says when); every other release
+runs it here in Python, the reference.
+
 Input derivatives are decided once, before the loop: an FMU that declares
 ``canInterpolateInputs`` but refuses fmi2SetRealInputDerivatives (pythonfmu 0.7.0
 does) is reset, initialised again and given held inputs, and the release says so
