@@ -246,7 +246,8 @@ class SerialExecutor:
 
 # What a fork server imports once, before it forks each worker: the release path, not the FMUs
 # (each worker loads them after its fork, so no FMU library is ever forked).
-FORKSERVER_PRELOAD = ["orchestrator.studies.executors", "orchestrator.cosim.simulator", "orchestrator.case.loader"]
+FORKSERVER_PRELOAD = ["orchestrator.studies.executors", "orchestrator.cosim.simulator", "orchestrator.case.loader",
+                      "scipy.interpolate"]  # the last one: a worker's first release interpolates the aero tables
 
 
 def default_start_method() -> str:
