@@ -45,17 +45,22 @@ def _simulation(args) -> dict | None:
 
 
 def _early_executor(args):
-    """The executor, a local pool already starting (its workers import and load the case while
-    this process does the same and prepares the tasks); None for Dask (run_campaign connects)."""
-    from ..studies.executors import LocalPoolExecutor, SerialExecutor
+    """The executor, a local pool already starting or a Dask cluster already loading the case in
+    its workers (they import and load the case while this process does the same and prepares the
+    tasks)."""
+    from ..studies.executors import LocalPoolExecutor, SerialExecutor, dask_executor
     from ..studies.tasks import CaseRef
 
     if args.serial:
         return SerialExecutor()
-    if args.scheduler or (args.workers is not None and args.workers < 1):
-        return None  # Dask; or a bad --workers, refused with its message by _campaign_inputs
-    ex = LocalPoolExecutor(args.workers)
+    if args.workers is not None and args.workers < 1:
+        return None  # refused with its message by _campaign_inputs
     ref = CaseRef.make(args.case, _simulation(args), args.store_fmu, args.ejector_fmu)
+    if args.scheduler:
+        ex = dask_executor(args.scheduler)
+        ex.start(ref)  # each worker loads the case while this process imports its own
+        return ex
+    ex = LocalPoolExecutor(args.workers)
     if ex.start_method == "forkserver":
         ex.prestart()  # the fork server imports the release path now
         ex.start_in_background(ref)  # and the workers are forked from it as soon as it has

@@ -480,12 +480,20 @@ class DaskExecutor:
         info = self.client.scheduler_info()
         self.workers = max(1, sum(w.get("nthreads", 1) for w in info.get("workers", {}).values()))
         self.address = self.client.scheduler.address
+        self._warming: list = []  # the futures of start's tasks
 
     def describe(self) -> str:
         return f"Dask distributed at {self.address}, {self.workers} worker thread(s)"
 
     def start(self, case_ref: CaseRef, warm=None):
-        pass  # each Dask worker loads the case at its first task
+        """One task per worker now, pinned to it: it loads the case and its simulator (the first
+        task of a fresh worker imports the whole release path, about a second) and builds
+        ``warm``'s caches, while this process prepares the tasks; the releases queue behind it.
+        Never raises there (_warm_worker); a worker that joins later loads the case at its first
+        task."""
+        for addr in self.client.scheduler_info().get("workers", {}):
+            self._warming.append(self.client.submit(_warm_worker, case_ref, warm, workers=[addr],
+                                                    allow_other_workers=False, pure=False))
 
     def chunk_size(self, n: int) -> int:
         """Releases per Dask task: a scheduler round trip costs about a release, so releases go
@@ -527,6 +535,7 @@ class DaskExecutor:
             raise
 
     def close(self):
+        self._warming.clear()
         if self._own:
             self.client.close()
 
@@ -537,9 +546,28 @@ class DaskExecutor:
         self.close()
 
 
+def dask_executor(scheduler) -> DaskExecutor:
+    """DaskExecutor at ``scheduler`` (an address, or a Client); an address where no scheduler
+    answers within DASK_CONNECT_S is an InputError naming the flag."""
+    if not isinstance(scheduler, str):
+        return DaskExecutor(scheduler)
+    import dask
+    import distributed  # noqa: F401  (before the config.set below: it adds its defaults to dask's config)
+
+    try:
+        with dask.config.set({"distributed.comm.timeouts.connect": f"{DASK_CONNECT_S}s"}):
+            return DaskExecutor(scheduler)
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        raise InputError(f"--scheduler {scheduler}: no Dask scheduler answered there ({type(exc).__name__}: {exc}); "
+                         f"give the address a running scheduler prints, e.g. tcp://host:8786") from None
+
+
+DASK_CONNECT_S = 10
+
+
 def make_executor(workers: int | None = None, scheduler=None, serial: bool = False):
     if scheduler is not None:
-        return DaskExecutor(scheduler)
+        return dask_executor(scheduler)
     if serial:
         return SerialExecutor()
     return LocalPoolExecutor(workers)

@@ -78,3 +78,16 @@ def test_bad_fmu_and_unreachable_efficiency_are_named_errors(tmp_path, capsys, f
     assert main(["run", spice, "--out", str(tmp_path), "--efficiency", "0.35", "--no-report"]) == 2
     err = capsys.readouterr().err
     assert "ejection efficiency 0.35" in err and "wing_modal_mass_kg" in err and "outside what a wing" in err
+
+
+def test_a_scheduler_that_does_not_answer_is_a_named_error(tmp_path, capsys, monkeypatch):
+    """--scheduler with a malformed address, or one where nothing listens: exit 2 naming the flag
+    (a traceback after Dask's 30 s connect timeout before)."""
+    import orchestrator.studies.executors as ex
+
+    monkeypatch.setattr(ex, "DASK_CONNECT_S", 1)
+    for address in ("bogus", "tcp://127.0.0.1:9"):
+        code = main(["campaign", str(ROOT / "cases" / "f16_spice"), "--out", str(tmp_path / "c"), "--no-report", "--scheduler", address])
+        err = capsys.readouterr().err
+        assert code == 2 and err.startswith(f"error: --scheduler {address}: no Dask scheduler answered there"), err
+    assert not (tmp_path / "c").exists()  # nothing written
