@@ -149,7 +149,8 @@ int exchange_step(exchange_t *x, double t, double h, int set_inputs)
 /* cosim/master.py's step loop for the common release (its steps 3 and 4 and the vent test, in
  * the same order with the same arithmetic), run for several communication steps per call;
  * cosim/master.py _run_chunked drives it and hands the observers the samples it recorded.  The
- * Python loop stays the reference and the path for other observers (tests compare the two).
+ * Python loop stays the reference and the path for other observers (tests compare the two):
+ * a change to master._run_python's steps, its vent test or observers.BlowUpGuard is made here too.
  * Indices: ej_u/ej_src/ej_rate: ejector input <- store output value / its rate; pist_u/pist_imp:
  * store piston input <- the ejector's impulse output whose increase over the step, divided by
  * it, is the mean force; iy_X/iy_Y/iy_Z: the store position outputs (the blow-up guard). */

@@ -32,6 +32,7 @@ in its notes.
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 
@@ -42,6 +43,8 @@ from .connections import (AERO_INPUTS, CONNECTIONS, EJECTOR_INPUTS, EJECTOR_OPTI
 from .fmu import FMUCallError
 from .observers import BlowUpGuard, ClearanceObserver, ReleaseError, Stop, StoreOutputs
 from .setup import ReleaseSetup
+
+logger = logging.getLogger(__name__)
 
 # The aerodynamic loads with aero switched off: no force, no moment, no coefficients.
 ZERO_LOADS = (0.0,) * 6 + (math.nan,) * 8
@@ -161,9 +164,13 @@ def run_master(store, ejector, setup: ReleaseSetup, observers) -> MasterOutcome:
     s = _start_record(P, setup, observers)
     try:
         loads_at, aero_wires = _loads_source(P, setup, P.wiring.aero)
-        loop = _compiled_loop(P, setup, observers, aero_wires)
     except Exception as exc:  # as inside the loop: recorded, not raised
         return MasterOutcome("failed", f"{type(exc).__name__}: {exc}", 0, 0.0, 0.0, True, notes)
+    try:
+        loop = _compiled_loop(P, setup, observers, aero_wires)
+    except Exception as exc:  # the compiled loop could not be set up: the Python loop runs the release
+        logger.debug(f"the compiled step loop was not set up ({type(exc).__name__}: {exc}); the Python loop runs")
+        loop = None
     if loop is not None:
         return MasterOutcome(*_run_chunked(P, setup, observers, loop, s), notes)
     return MasterOutcome(*_run_python(P, setup, observers, s, loads_at, aero_wires), notes)
@@ -233,6 +240,7 @@ def _run_python(P: _Ports, setup: ReleaseSetup, observers, s, loads_at, aero_wir
             t += h
             n_steps += 1
             times.append(t)
+            # (steps 3 and 4 and this test are mirrored in cosim/exchange.c loop_steps: change both)
             if stroking and t > 2 * h_stroke and _vented(e, forces, P):
                 stroking = False  # both pistons vented: the ejector delivers nothing more
                 h = h_free

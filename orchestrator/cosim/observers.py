@@ -105,6 +105,7 @@ class ClearanceObserver(Observer):
         self._record = record
 
     def sample(self, t, s, e, loads, stroking):
+        # the same rule in sample_many (the compiled loop's samples): change both
         self.times.append(t)
         self.stroking.append(stroking)
         self._n += 1
@@ -226,6 +227,7 @@ class BlowUpGuard(Observer):
     """Refuses a release whose state is no longer finite or has left any sensible range (10 km)."""
 
     def sample(self, t, s, e, loads, stroking):
+        # mirrored in cosim/exchange.c loop_steps (the compiled loop tests every sample it makes): change both
         if not (math.isfinite(s.X) and math.isfinite(s.Z) and abs(s.X) + abs(s.Y) + abs(s.Z) < 1e4):
             raise ReleaseError(f"numerical blow-up at t = {t:.4f} s")
         return None

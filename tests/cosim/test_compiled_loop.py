@@ -5,6 +5,7 @@ aerodynamics or the ejector off, with the steps halved, and when a release fails
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import json
 import shutil
@@ -119,3 +120,30 @@ def test_the_compiled_loop_is_the_python_loop_with_other_ejectors(monkeypatch, p
     assert _summary(fast) == _summary(slow)
     if variant == "PyEjectorMisfire":
         assert fast.summary.status == "failed" and "misfire" in fast.summary.reason
+
+
+DOSTEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+
+
+@pytest.mark.parametrize("role, t_fail", [("ejector", 0.0), ("ejector", 0.0123), ("store", 0.0123), ("store", 0.2)])
+def test_an_fmu_step_that_fails_fails_both_loops_at_the_same_sample(monkeypatch, role, t_fail):
+    """fmi2DoStep returning fmi2Error from t_fail on (a wrapper around the FMU's own function),
+    during the stroke and after the vent: the same failure, reason, sample and impulse."""
+    keep = []
+    real_open = master._open
+
+    def failing_open(S, E, setup, notes):
+        P = real_open(S, E, setup, notes)
+        x = (P.store_exchange if role == "store" else P.ejector_exchange)._x
+        real = DOSTEP(x.do_step)
+        wrapped = DOSTEP(lambda c, t, h, flag: 2 if t >= t_fail else real(c, t, h, flag))
+        keep.append((wrapped, real))
+        x.do_step = ctypes.cast(wrapped, ctypes.c_void_p).value
+        return P
+
+    monkeypatch.setattr(master, "_open", failing_open)
+    case = load_case(CASE)
+    with ReleaseSimulator(case) as sim:
+        fast, slow = _both(sim, monkeypatch, case.condition())
+    assert fast.summary.status == "failed" and "fmi2DoStep" in fast.summary.reason
+    assert _summary(fast) == _summary(slow)
