@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from ..core.errors import EXIT_PASS, EXIT_SIMULATION, InputError
+from ..core.lazy import defer
 from ..core.threads import single_threaded_numerics
 
 # The rest (numpy, the case loader, the studies, pandas) is imported in the commands, after
@@ -110,6 +111,7 @@ def _print_campaign(res) -> int:
 def cmd_campaign(args) -> int:
     single_threaded_numerics()  # before numpy is imported here (core/threads.py says why)
     executor = _early_executor(args)
+    defer("scipy.optimize")  # ambiance imports it; this process uses it only with --serial (core/lazy.py)
     try:
         from ..studies.campaign import run_campaign
         from .common import error

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import math
 
-from scipy.optimize import brentq
 
 from ..core.units import G0
 
@@ -180,6 +179,8 @@ def wing_for_efficiency(
             f"ejection efficiency {efficiency:.3f} is outside what a wing of modal mass {m_wing} kg reaches "
             f"for k in [{k_bounds[0]:.3g}, {k_bounds[1]:.3g}] N/m: [{e_lo:.3f}, {e_hi:.3f}]"
         )
+    from scipy.optimize import brentq  # here: a campaign's parent imports this module, never calibrates
+
     logk = brentq(lambda x: eff(x) - efficiency, lo, hi, xtol=1e-6, rtol=1e-10)
     out = wing(logk)
     achieved = eff(logk)

@@ -1,0 +1,71 @@
+"""A module imported only when something is read from it.
+
+A campaign's parent reads the case, builds the tasks and writes the tables; it never minimises or
+finds a root, yet ``ambiance`` (the standard atmosphere it needs to trim every condition) runs
+``import scipy.optimize`` when it is imported, for inverse functions this project does not call:
+0.15-0.3 s of the parent's start-up, on the cores the pool's workers are starting on.
+
+``defer("scipy.optimize")`` puts a stand-in in ``sys.modules``.  An ``import`` statement that finds
+it binds it and reads nothing from it (Python 3.11's import reads the stand-in's own ``__spec__``,
+which is why the standard library's LazyLoader, whose module loads on any attribute read, does not
+serve here); the first other attribute read imports the real module, puts it in ``sys.modules`` in
+the stand-in's place and answers from it, and so does every later read through the stand-in.  A
+process that does use the module (the parent running releases itself, ``--serial``) pays what it
+paid before, at first use.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import sys
+import threading
+import types
+
+
+class _Deferred(types.ModuleType):
+    """The stand-in (see the module docstring)."""
+
+    def __init__(self, name: str, spec):
+        super().__init__(name)
+        self.__spec__ = spec
+        self.__loader__ = spec.loader
+        self.__dict__["_lock"] = threading.Lock()
+        self.__dict__["_real"] = None
+
+    def _load(self) -> types.ModuleType:
+        with self.__dict__["_lock"]:
+            real = self.__dict__["_real"]
+            if real is None:
+                if sys.modules.get(self.__name__) is self:
+                    del sys.modules[self.__name__]
+                real = importlib.import_module(self.__name__)
+                self.__dict__["_real"] = real
+                parent, _, child = self.__name__.rpartition(".")
+                if parent and parent in sys.modules:
+                    setattr(sys.modules[parent], child, real)
+            return real
+
+    def __getattr__(self, attr: str):  # only for what the stand-in does not hold itself
+        return getattr(self._load(), attr)
+
+    def __dir__(self):
+        return dir(self._load())
+
+
+def defer(name: str) -> None:
+    """Make ``import name`` cost nothing until something is read from the module (see the module
+    docstring); nothing when it is imported already or cannot be found (the real import then
+    says why)."""
+    if name in sys.modules:
+        return
+    spec = importlib.util.find_spec(name)
+    if spec is None:
+        return
+    sys.modules[name] = _Deferred(name, spec)
+
+
+def is_deferred(name: str) -> bool:
+    """Whether ``name`` is still the stand-in, its real module not imported (for the tests)."""
+    m = sys.modules.get(name)
+    return isinstance(m, _Deferred) and m.__dict__["_real"] is None
