@@ -344,7 +344,7 @@ def write_campaign_report(result) -> Path:
     sections.append(f"<h2>Files</h2><p>{len(table_)} releases; stages: {', '.join(dict.fromkeys(table_['stage']))}; "
                     f"simulated time up to {case.spec.simulation.t_end_s:g} s per release. Run identifiers are "
                     f"SHA-256 of the case fingerprint, the simulation settings, the stage and the condition; the "
-                    f"tables are rebuilt from the per-run files in <code>runs/</code>.</p><p>{links}</p>")
+                    f"tables are rebuilt from the release records in <code>runs/records.jsonl</code>.</p><p>{links}</p>")
     summary = _summary(result, groups, env, crit)
     verdict = _worst([g["verdict"] for g in groups]) if groups else "error"
     atomic_write_text(out / "report.html", page(f"Campaign {verdict.upper()}: {case.name}", summary,

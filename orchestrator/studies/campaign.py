@@ -9,8 +9,8 @@ history here (``worst_histories``), so the report only reads.
 Campaign folder: ``campaign.json`` (manifest: case, fingerprint, settings, status),
 ``campaign_table.parquet/.csv`` (every run), ``envelope_summary.csv``,
 ``problematic_points.csv``, ``sensitivity_<conf>_<span>.csv`` (Table 2 of each
-problematic point), ``superposition.csv/.json``, ``runs/`` (one JSON per release),
-``histories/`` (time histories of the worst runs).
+problematic point), ``superposition.csv/.json``, ``runs/records.jsonl`` (every release's
+record: studies/store.py), ``histories/`` (time histories of the worst runs).
 """
 
 from __future__ import annotations
@@ -195,15 +195,15 @@ def run_campaign(case_path, out, *, executor=None, workers: int | None = None, s
         manifest = _manifest(case, case_ref, fingerprint, envelope, base, until, per_group, method, tol, tests)
         write_json(out / "campaign.json", manifest)
         manifest["executor"] = executor.describe()
-        store = ResultStore(out)
-        try:
-            tasks, records, table, problems, stats = _run_stages(
-                case, case_ref, fingerprint, points, tol, tests, base, until, per_group, store, executor,
-                progress)
-        except KeyboardInterrupt:
-            manifest.update({"status": "interrupted", "stored_runs": len(store.stored_ids())})
-            write_json(out / "campaign.json", manifest)
-            raise
+        with ResultStore(out) as store:
+            try:
+                tasks, records, table, problems, stats = _run_stages(
+                    case, case_ref, fingerprint, points, tol, tests, base, until, per_group, store, executor,
+                    progress)
+            except KeyboardInterrupt:
+                manifest.update({"status": "interrupted", "stored_runs": len(store.stored_ids())})
+                write_json(out / "campaign.json", manifest)
+                raise
     finally:
         if own:
             executor.close()

@@ -23,6 +23,7 @@ from orchestrator.case.loader import CaseError, load_case
 from orchestrator.cli.main import main
 from orchestrator.core.units import G0
 from orchestrator.cosim.simulator import ReleaseSimulator
+from orchestrator.studies.store import ResultStore
 from orchestrator.studies.tasks import CaseRef, case_fingerprint
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -157,7 +158,7 @@ def test_campaign_takes_the_swap_to_its_workers_and_its_fingerprint(py_ejectors,
     assert manifest["fmus"]["ejector"]["path"] == str(fmu) and manifest["fmus"]["ejector"]["swapped"]
     assert manifest["fingerprint"] == case_fingerprint(CaseRef.make(CASE, {"t_end_s": 0.3}, None, fmu).load())
     assert manifest["fingerprint"] != case_fingerprint(CaseRef.make(CASE, {"t_end_s": 0.3}).load())
-    records = [json.loads(p.read_text()) for p in (out / "runs").glob("*/*.json")]
+    records = list(ResultStore(out).records().values())
     assert len(records) == 1 and records[0]["status"] == "ok"
     assert records[0]["summary"]["inputs"]["ejector_fmu"] == str(fmu)
     assert records[0]["worker"]["pid"] != os.getpid()  # it ran in a pool worker

@@ -25,7 +25,7 @@ import pytest
 from orchestrator.case.loader import load_case
 from orchestrator.studies.campaign import run_campaign
 from orchestrator.studies.executors import LocalPoolExecutor, SerialExecutor, execute_task
-from orchestrator.studies.store import ResultStore
+from orchestrator.studies.store import LOG_NAME, ResultStore
 from orchestrator.studies.superposition import superpose
 from orchestrator.studies.tasks import CaseRef, case_fingerprint, run_identifier
 
@@ -73,8 +73,22 @@ def _assert_same_table(out, reference):
 
 
 def _snapshot(out):
-    """{run_id: (inode, mtime_ns)} of the stored result files: a re-run would replace them."""
-    return {p.stem: (p.stat().st_ino, p.stat().st_mtime_ns) for p in Path(out, "runs").glob("*/*.json")}
+    """{run_id: its line in the record log}; a run stored twice fails it (a re-run appends a line)."""
+    ids, lines = [], []
+    for line in (Path(out) / "runs" / LOG_NAME).read_text().split("\n"):
+        try:
+            ids.append(json.loads(line)["run_id"])
+        except ValueError:  # the empty piece after the last newline (or a line cut short: not stored)
+            continue
+        lines.append(line)
+    assert len(ids) == len(set(ids)), "a release was stored twice"
+    return dict(zip(ids, lines))
+
+
+def _stored(out) -> dict:
+    """{run_id: record} of a folder's store."""
+    with ResultStore(out) as store:
+        return store.records()
 
 
 # -- identifiers and the store ----------------------------------------------------------------
@@ -105,17 +119,48 @@ def test_fingerprint_follows_the_case_data(small_case, tmp_path):
     assert case_fingerprint(load_case(copy)) != fp
 
 
-def test_result_store_is_atomic_and_ignores_damaged_files(tmp_path):
-    store = ResultStore(tmp_path)
+def test_result_store_appends_and_ignores_damaged_lines(tmp_path):
     rec = {"run_id": "ab" + "0" * 62, "status": "ok", "x": 1.5}
-    p = store.save(rec)
-    assert p == tmp_path / "runs" / "ab" / f"{rec['run_id']}.json"
-    assert store.load(rec["run_id"]) == rec
-    assert [q.name for q in p.parent.iterdir()] == [p.name]  # no temporary left behind
-    p.write_text(p.read_text()[:10])  # a half-written file (cannot happen through save)
-    assert store.load(rec["run_id"]) is None
-    p.write_text(json.dumps({**rec, "run_id": "other"}))
-    assert store.load(rec["run_id"]) is None
+    other = {"run_id": "cd" + "0" * 62, "status": "ok", "x": 2.5}
+    with ResultStore(tmp_path) as store:
+        p = store.save(rec)
+        assert p == tmp_path / "runs" / LOG_NAME
+        assert store.load(rec["run_id"]) == rec
+    assert [q.name for q in p.parent.iterdir()] == [LOG_NAME]  # one file, no temporary
+    assert p.read_text() == json.dumps(rec, sort_keys=True) + "\n"  # one line per record
+    with ResultStore(tmp_path) as store:  # a new store reads the log
+        assert store.load(rec["run_id"]) == rec and store.load(other["run_id"]) is None
+        store.save(other)
+    # a writer killed inside its write leaves a line cut short: ignored, and the next writer ends it
+    p.write_bytes(p.read_bytes() + json.dumps({**rec, "x": 9.0}).encode()[:20])
+    with ResultStore(tmp_path) as store:
+        assert store.records() == {rec["run_id"]: rec, other["run_id"]: other}
+        store.save({**other, "x": 3.5})  # a later record of a run replaces the earlier one
+    lines = p.read_text().split("\n")
+    assert len(lines) == 5 and lines[-1] == "" and json.loads(lines[3])["x"] == 3.5
+    with ResultStore(tmp_path) as store:
+        assert store.load(other["run_id"])["x"] == 3.5 and store.load(rec["run_id"]) == rec
+    # a line that is not a record, or of another layout, counts for nothing
+    p.write_text(p.read_text() + "[1, 2]\n" + json.dumps({"status": "ok"}) + "\n")
+    assert ResultStore(tmp_path).stored_ids() == {rec["run_id"], other["run_id"]}
+
+
+def test_result_store_reads_the_one_file_per_record_layout(tmp_path):
+    """Folders written before the log: runs/<id[:2]>/<id>.json; a damaged or misnamed file is absent,
+    a record of the log replaces a file's."""
+    recs = [{"run_id": f"{i:02d}" + "0" * 62, "status": "ok", "x": float(i)} for i in range(4)]
+    for r in recs:
+        f = tmp_path / "runs" / r["run_id"][:2] / f"{r['run_id']}.json"
+        f.parent.mkdir(parents=True)
+        f.write_text(json.dumps(r))
+    f1 = tmp_path / "runs" / "01" / f"{recs[1]['run_id']}.json"
+    f1.write_text(f1.read_text()[:10])  # half-written
+    f2 = tmp_path / "runs" / "02" / f"{recs[2]['run_id']}.json"
+    f2.write_text(json.dumps({**recs[2], "run_id": "other"}))  # not its name
+    with ResultStore(tmp_path) as store:
+        assert store.stored_ids() == {recs[0]["run_id"], recs[3]["run_id"]}
+        store.save({**recs[3], "x": 30.0})
+    assert ResultStore(tmp_path).load(recs[3]["run_id"])["x"] == 30.0
 
 
 # -- the campaign and its outputs ------------------------------------------------------------------
@@ -183,9 +228,11 @@ def test_a_damaged_result_is_run_again(reference, tmp_path):
     out = tmp_path / "c"
     shutil.copytree(reference.out, out)
     victim = reference.table["run_id"].iloc[3]
-    p = out / "runs" / victim[:2] / f"{victim}.json"
-    p.write_text(p.read_text()[: len(p.read_text()) // 2])
-    (p.parent / f".{p.name}.tmpleftover").write_text("{")  # a temporary left by a killed writer
+    log = out / "runs" / LOG_NAME
+    lines = log.read_text().split("\n")
+    k = next(i for i, line in enumerate(lines) if line and json.loads(line)["run_id"] == victim)
+    lines[k] = lines[k][: len(lines[k]) // 2]  # its record damaged in the middle of the log
+    log.write_text("\n".join(lines))
     case_path = json.loads((out / "campaign.json").read_text())["case_path"]
     res = run_campaign(case_path, out, executor=SerialExecutor(), envelope=ENVELOPE, simulation=SIMULATION,
                        progress=False, histories=0)
@@ -221,7 +268,7 @@ def test_local_pool_gives_the_bit_identical_table(small_case, reference, tmp_pat
     with LocalPoolExecutor(2, start_method=start_method) as ex:
         res = run_campaign(small_case, tmp_path / "pool", executor=ex, envelope=ENVELOPE, simulation=SIMULATION,
                            progress=False, histories=0)
-        workers = {json.loads(p.read_text())["worker"]["pid"] for p in (tmp_path / "pool" / "runs").glob("*/*.json")}
+        workers = {r["worker"]["pid"] for r in _stored(tmp_path / "pool").values()}
     assert res.stats.executed == N_RUNS
     # releases ran in the pool, not here; which worker took which is the pool's business (a fast
     # worker can take them all while the other still starts)
@@ -254,7 +301,7 @@ def test_dask_cluster_gives_the_bit_identical_table(small_case, reference, tmp_p
         manifest = json.loads((tmp_path / "dask" / "campaign.json").read_text())
         assert manifest["executor"].startswith("Dask distributed at tcp://") and "2 worker thread" in manifest["executor"]
     assert res.stats.executed == N_RUNS
-    pids = {json.loads(p.read_text())["worker"]["pid"] for p in (tmp_path / "dask" / "runs").glob("*/*.json")}
+    pids = {r["worker"]["pid"] for r in _stored(tmp_path / "dask").values()}
     assert os.getpid() not in pids
     _assert_same_table(tmp_path / "dask", reference)
 
@@ -322,7 +369,7 @@ def _start(case, out, *extra):
 def _wait_stored(out, n, proc, timeout=60.0):
     t0 = time.time()
     while time.time() - t0 < timeout:
-        k = len(list(Path(out, "runs").glob("*/*.json")))
+        k = len(_stored(out))
         if k >= n:
             return k
         if proc.poll() is not None:

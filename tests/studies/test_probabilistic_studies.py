@@ -18,6 +18,7 @@ import pytest
 
 from orchestrator.studies.executors import LocalPoolExecutor, SerialExecutor
 from orchestrator.studies.probabilistic import run_montecarlo_study
+from orchestrator.studies.store import ResultStore
 
 ROOT = Path(__file__).resolve().parents[2]
 SPICE = ROOT / "cases" / "f16_spice"
@@ -79,7 +80,7 @@ def test_a_second_run_resumes_from_the_store(small_case, reference):
 def test_a_local_pool_gives_the_same_numbers(small_case, reference, tmp_path):
     with LocalPoolExecutor(2) as ex:
         res = run_montecarlo_study(small_case, tmp_path / "pool", executor=ex, **STUDY)
-    pids = {json.loads(p.read_text())["worker"]["pid"] for p in (tmp_path / "pool" / "runs").glob("*/*.json")}
+    pids = {r["worker"]["pid"] for r in ResultStore(tmp_path / "pool").records().values()}
     # which worker takes which task is the pool's business: a fast release can leave one worker idle
     assert 1 <= len(pids) <= 2 and os.getpid() not in pids and res.manifest["run"]["executed_this_session"] == 12
     _assert_same(tmp_path / "pool", reference.out)
