@@ -31,7 +31,7 @@ from .executors import close_simulators, make_executor, worker_simulator
 from .runner import RunStats, run_tasks
 from .sensitivity import base_data, envelope_tasks, problematic_points, stage1_tasks, stage2_tasks
 from .store import ResultStore
-from .superposition import METHODS, sensitivity_table, superpose
+from .superposition import METHODS, TABLE2_SOURCE_COLUMNS, sensitivity_table, superpose
 from .table import build_table
 from .tasks import CaseRef, Task, case_fingerprint, file_digest, fmu_files
 from .tolerances import case_tolerances_path, inertial_tests, read_aero_tolerances
@@ -114,7 +114,8 @@ def _run_stages(case, case_ref, fingerprint, points, tol, tests, base, until, pe
                             "envelope + stage 1" if tol else "envelope", records)
     stats.add(st)
     tasks = list(phase1)
-    table = build_table(tasks, records, crit.sensitivity_in)
+    rows: dict = {}  # phase 1's rows, kept for the whole table
+    table = build_table(tasks, records, crit.sensitivity_in, rows)
     problems = problematic_points(table, per_group) if tol is not None else []
     if until == "stage2" and problems:
         by_id = {t.run_id: t for t in tasks}
@@ -123,15 +124,16 @@ def _run_stages(case, case_ref, fingerprint, points, tol, tests, base, until, pe
         records, st = run_tasks(phase2, store, executor, case_ref, progress, "stage 2", records)
         stats.add(st)
         tasks += phase2
-        table = build_table(tasks, records, crit.sensitivity_in)
+        table = build_table(tasks, records, crit.sensitivity_in, rows)
     return tasks, records, table, problems, stats
 
 
 def _write_superposition(out: Path, problems, table, tests, method, criterion_in) -> list:
     """Table 2 of every problematic point and its superposition; returns the superposition records."""
     sup_rows, sup_json = [], []
+    source = table[TABLE2_SOURCE_COLUMNS] if problems else table
     for pr in problems:
-        t2 = sensitivity_table(pr, table, tests)
+        t2 = sensitivity_table(pr, source, tests)
         name = f"sensitivity_{pr['configuration']}_{pr['span']}" + (f"_{pr['rank']}" if pr["rank"] > 1 else "")
         atomic_write(out / f"{name}.csv", lambda tmp, t2=t2: t2.to_csv(tmp, index=False))
         res = superpose(t2, method=method, criterion_in=criterion_in)

@@ -59,9 +59,15 @@ def stage1_tasks(case, fingerprint, points, tolerances: AeroTolerances, base=Non
     return tasks
 
 
+PROBLEM_COLUMNS = ["run_id", "stage", "status", "point", "configuration", "span", "mach", "altitude_ft", "load_factor",
+                   "combination", "d_min_in", "closest_part"]
+
+
 def problematic_points(table, per_group: int = 1) -> list[dict]:
     """Per configuration and span, the envelope point(s) with the smallest stage-1
     d_min over the combinations (successful runs only), with the worst combination."""
+    # the columns read here only: every filter then takes a dozen columns, not the table's ~60
+    table = table[PROBLEM_COLUMNS]
     s1 = table[(table["stage"] == "stage1")]
     out = []
     if s1.empty:

@@ -26,12 +26,23 @@ from .tolerances import inertial_tests
 METHODS = ("rss", "sum")
 
 
+# the campaign table's columns a Table 2 reads (studies/table.py)
+TABLE2_SOURCE_COLUMNS = ["run_id", "stage", "baseline_run_id", "parameter", "tested_value", "value", "d_min_in",
+                         "alpha_A_deg", "closest_part", "collision", "status", "reason", "bracketed"]
+
+
 def sensitivity_table(problem: dict, table, tests=None):
-    """The Table 2 of a problematic point: baseline row, then one row per tested value."""
+    """The Table 2 of a problematic point: baseline row, then one row per tested value.
+
+    ``table``: the campaign table, or any frame with its TABLE2_SOURCE_COLUMNS (a campaign passes
+    those columns once for all its points: a filter of the whole table costs a take of each of
+    its ~60 columns)."""
 
     tests = inertial_tests() if tests is None else tests
     names = {t.parameter: t.name for t in tests}
     units = {t.parameter: t.unit for t in tests}
+    if len(table.columns) > len(TABLE2_SOURCE_COLUMNS):
+        table = table[TABLE2_SOURCE_COLUMNS]
     base = table[table["run_id"] == problem["baseline_run_id"]].iloc[0]
     b = float(base["d_min_in"])
     rows = [{"parameter": "baseline", "tested_value": f"aerodynamics: worst combination ({problem['worst_combination']})",
@@ -40,7 +51,7 @@ def sensitivity_table(problem: dict, table, tests=None):
              "collision": bool(base["collision"]), "status": base["status"], "reason": base["reason"],
              "bracketed": bool(base["bracketed"]), "run_id": base["run_id"]}]
     s2 = table[(table["stage"] == "stage2") & (table["baseline_run_id"] == problem["baseline_run_id"])]
-    for _, r in s2.iterrows():
+    for r in s2.to_dict("records"):
         # a run that did not complete, or whose minimum was not bracketed, has no d_min to superpose
         d = float(r["d_min_in"]) if r["status"] == "ok" and r["bracketed"] else math.nan
         rows.append({"parameter": names.get(r["parameter"], r["parameter"]), "tested_value": r["tested_value"],
@@ -131,22 +142,24 @@ def superpose(table2, method: str = "rss", criterion_in: float = 1.0, groups: di
         raise CaseError(f"{source}: group member(s) {unknown} are not parameters of the table "
                         f"({sorted(set(rest['parameter']))})")
     contributions = []
-    order = list(dict.fromkeys(member_of.get(p, p) for p in rest["parameter"]))
+    # plain lists: a pandas filter per parameter cost ~1 ms, a campaign superposes every point
+    params = rest["parameter"].tolist()
+    tested = rest["tested_value"].tolist()
+    d_all = pd.to_numeric(rest["d_min_in"], errors="coerce").to_numpy(dtype=float)
+    order = list(dict.fromkeys(member_of.get(p, p) for p in params))
     for name in order:
-        rows = rest[[member_of.get(p, p) == name for p in rest["parameter"]]]
-        d = pd.to_numeric(rows["d_min_in"], errors="coerce")
-        delta = d - baseline
-        n_missing = int(d.isna().sum())
-        if delta.notna().any():
-            k = delta.idxmin()
-            worst_delta = float(delta[k])
-            worst_tested = f"{rows.loc[k, 'parameter']}: {rows.loc[k, 'tested_value']}" if name != rows.loc[k, "parameter"] \
-                else str(rows.loc[k, "tested_value"])
+        idx = [i for i, p in enumerate(params) if member_of.get(p, p) == name]
+        delta = d_all[idx] - baseline
+        n_missing = int(np.isnan(delta).sum())
+        if n_missing < len(idx):
+            k = idx[int(np.nanargmin(delta))]  # the first of the smallest, as pandas idxmin
+            worst_delta = float(d_all[k] - baseline)
+            worst_tested = f"{params[k]}: {tested[k]}" if name != params[k] else str(tested[k])
         else:
             worst_delta, worst_tested = math.nan, ""
         adverse = min(0.0, worst_delta) if math.isfinite(worst_delta) else 0.0
-        contributions.append({"parameter": name, "members": sorted(set(rows["parameter"])),
-                              "n_tested": int(len(rows)), "n_missing": n_missing,
+        contributions.append({"parameter": name, "members": sorted({params[i] for i in idx}),
+                              "n_tested": len(idx), "n_missing": n_missing,
                               "worst_tested_value": worst_tested, "worst_delta_in": worst_delta,
                               "most_adverse_in": adverse})
     adv = np.array([c["most_adverse_in"] for c in contributions], dtype=float)

@@ -47,15 +47,27 @@ def table_row(task: Task, rec: dict | None, coefficients) -> dict:
     return row
 
 
-def build_table(tasks: list[Task], records: dict, sensitivity_in: float | None = None):
-    """The campaign table: one row per run, sorted by stage then generation order."""
+def build_table(tasks: list[Task], records: dict, sensitivity_in: float | None = None, rows: dict | None = None):
+    """The campaign table: one row per run, sorted by stage then generation order.
+
+    ``rows``: {run_id: (record, row)} kept by the caller between tables of the same campaign (the
+    table after phase 1, then the whole one): a run whose record is the same object keeps its
+    row."""
     seen = set()
     ordered = []
     for t in sorted(tasks, key=Task.sort_key):
         if t.run_id not in seen:
             seen.add(t.run_id)
             ordered.append(t)
-    rows = [table_row(t, records.get(t.run_id), COEFFICIENTS) for t in ordered]
+    rows = {} if rows is None else rows
+    out = []
+    for t in ordered:
+        rec = records.get(t.run_id)
+        kept = rows.get(t.run_id)
+        if kept is None or kept[0] is not rec:
+            kept = rows[t.run_id] = (rec, table_row(t, rec, COEFFICIENTS))
+        out.append(kept[1])
+    rows = out
     df = pd.DataFrame(rows)
     if df.empty:
         return df

@@ -26,6 +26,7 @@ from orchestrator.case.loader import load_case
 from orchestrator.studies.campaign import run_campaign
 from orchestrator.studies.executors import LocalPoolExecutor, SerialExecutor, execute_task
 from orchestrator.studies.store import LOG_NAME, ResultStore
+from orchestrator.studies.table import build_table
 from orchestrator.studies.superposition import superpose
 from orchestrator.studies.tasks import CaseRef, case_fingerprint, run_identifier
 
@@ -211,6 +212,23 @@ def test_small_campaign_tables(reference):
     assert json.loads((out / "superposition.json").read_text())["points"][0]["contributions"]
     env = pd.read_csv(out / "envelope_summary.csv")
     assert len(env) == 8 and env["stage1_worst_combination"].notna().sum() == 4
+
+
+def test_the_table_keeps_rows_of_unchanged_records(reference):
+    """build_table with the campaign's row cache: the same table as without; a replaced record
+    gets its new row."""
+    tasks = reference.tasks
+    with ResultStore(reference.out) as store:
+        records = dict(store.records())
+    plain = build_table(tasks, records, 1.0)
+    rows: dict = {}
+    build_table(tasks[: len(tasks) // 2], records, 1.0, rows)
+    pd.testing.assert_frame_equal(build_table(tasks, records, 1.0, rows), plain, check_exact=True)
+    rid = plain["run_id"].iloc[5]
+    records[rid] = {**records[rid], "status": "failed", "reason": "replaced", "summary": None}
+    again = build_table(tasks, records, 1.0, rows)
+    assert again.set_index("run_id").loc[rid, "reason"] == "replaced"
+    assert again.drop(index=5).equals(plain.drop(index=5))
 
 
 def test_resume_runs_nothing_twice(reference):

@@ -83,6 +83,23 @@ def test_most_adverse_change_and_the_two_methods_on_a_synthetic_table():
         superpose(t, method="max")
 
 
+def test_the_worst_tested_value_ties_groups_and_missing_runs():
+    """The first of equal most adverse values is named; a group names its member; a parameter
+    with no d_min at all has no change and is counted missing."""
+    nan = float("nan")
+    t = pd.DataFrame({"parameter": ["baseline", "a", "a", "b", "c", "d", "d"],
+                      "tested_value": ["-", "lo", "hi", "only", "only", "lo", "hi"],
+                      "d_min_in": [5.0, 4.7, 4.7, 4.9, 4.2, nan, nan]})
+    r = superpose(t, groups={"g": ["b", "c"]})
+    c = {x["parameter"]: x for x in r["contributions"]}
+    assert list(c) == ["a", "g", "d"]
+    assert c["a"]["worst_tested_value"] == "lo" and c["a"]["worst_delta_in"] == pytest.approx(-0.3)
+    assert c["g"]["worst_tested_value"] == "c: only" and c["g"]["members"] == ["b", "c"] and c["g"]["n_tested"] == 2
+    assert c["g"]["most_adverse_in"] == pytest.approx(-0.8)
+    assert math.isnan(c["d"]["worst_delta_in"]) and c["d"]["worst_tested_value"] == ""
+    assert (c["d"]["n_missing"], c["d"]["most_adverse_in"]) == (2, 0.0) and r["verdict"] == "incomplete"
+
+
 def test_read_table2_checks_its_input(tmp_path):
     df = read_table2(PAPER_TABLE2)
     assert len(df) == 14 and (df["parameter"] == "baseline").sum() == 1
