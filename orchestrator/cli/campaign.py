@@ -49,6 +49,12 @@ def _early_executor(args):
     """The executor, a local pool already starting or a Dask cluster already loading the case in
     its workers (they import and load the case while this process does the same and prepares the
     tasks)."""
+    if not args.serial and not args.scheduler and (args.workers is None or args.workers >= 1):
+        from ..studies import forkserver
+
+        method = forkserver.default_start_method()
+        if method == "forkserver":
+            forkserver.context(method)  # the server imports the release path from now on, beside this process
     from ..studies.executors import LocalPoolExecutor, SerialExecutor, dask_executor
     from ..studies.tasks import CaseRef
 

@@ -29,7 +29,6 @@ from __future__ import annotations
 import ctypes
 import logging
 import math
-import multiprocessing as mp
 import multiprocessing.util as mp_util
 import os
 import select
@@ -45,7 +44,8 @@ from typing import TYPE_CHECKING
 
 from ..core.errors import InputError
 from ..core.files import json_safe, process_alive
-from ..core.threads import single_threaded_numerics
+from .forkserver import default_start_method
+from .forkserver import context as forkserver_context
 from .tasks import FORMAT_VERSION, CaseRef, case_fingerprint
 
 logger = logging.getLogger(__name__)
@@ -244,26 +244,6 @@ class SerialExecutor:
         self.close()
 
 
-# What a fork server imports once, before it forks each worker: the release path, not the FMUs
-# (each worker loads them after its fork, so no FMU library is ever forked).
-FORKSERVER_PRELOAD = ["orchestrator.studies.executors", "orchestrator.cosim.simulator", "orchestrator.case.loader",
-                      "scipy.interpolate"]  # the last one: a worker's first release interpolates the aero tables
-
-
-def default_start_method() -> str:
-    """"forkserver" where there is one (Linux, macOS): a clean server process imports the release
-    path once and each worker is forked from it, so the workers do not each import scipy, FCL,
-    pydantic and fmpy again; else "spawn".  ``STORESEP_START_METHOD=spawn`` (or forkserver)
-    chooses."""
-    chosen = os.environ.get("STORESEP_START_METHOD", "").strip()
-    if chosen:
-        if chosen not in ("spawn", "forkserver") or chosen not in mp.get_all_start_methods():
-            raise InputError(f"STORESEP_START_METHOD={chosen!r}: allowed 'spawn' or 'forkserver' "
-                             f"(this platform: {', '.join(m for m in mp.get_all_start_methods() if m != 'fork')})")
-        return chosen
-    return "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
-
-
 class LocalPoolExecutor:
     """A process pool on this machine; one ReleaseSimulator per worker process."""
 
@@ -301,14 +281,7 @@ class LocalPoolExecutor:
         for them (core/threads.py), and with "forkserver" its server started, importing the release
         path while this process goes on (the first pool then forks from it at once).  Returns the
         multiprocessing context."""
-        single_threaded_numerics()  # the workers inherit it
-        ctx = mp.get_context(self.start_method)
-        if self.start_method == "forkserver":
-            from multiprocessing import forkserver
-
-            ctx.set_forkserver_preload(FORKSERVER_PRELOAD)
-            forkserver.ensure_running()
-        return ctx
+        return forkserver_context(self.start_method)
 
     def start_in_background(self, case_ref: CaseRef):
         """``start(case_ref)`` from a thread.  With "forkserver" a pool's first fork waits until the
