@@ -7,8 +7,10 @@ pool start, the three stages, the tables.  In the same run:
 - the 960-release campaign (both configurations, three spans, M 0.8 0.85 0.9 0.95, six
   altitudes: envelope, stage 1, stage 2) on 1 worker (the baseline), on 2 workers (speed-up
   and parallel efficiency against it), and on a 2-worker Dask LocalCluster started here
-  beforehand (``--scheduler``; its workers load the case on their first task, inside the
-  timing);
+  beforehand (``--scheduler``), twice: fresh workers, which import the release path at the
+  campaign's first task, inside the timing, and workers started with the project's preload
+  (studies/dask_preload.py, the deployment the README gives), which import it when they start;
+  the case is loaded inside the timing in both;
 - the 240-release campaign (M 0.9 0.95, 8000 and 25000 ft) on 2 workers, where start-up weighs;
 - the in-process cost of one release of the 960 (a sample of 48, no campaign machinery): the
   floor a campaign of n releases on w workers cannot beat, n x that / w.
@@ -136,10 +138,12 @@ def main(argv=None):
         if not args.skip_dask:
             from dask.distributed import LocalCluster
 
-            with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
-                wd, nd = cli_campaign(case, base / "dask", BIG, ["--scheduler", cl.scheduler_address])
-            print(f"960-release campaign, Dask LocalCluster of 2 workers: {wd:6.2f} s, {nd / wd:6.1f} releases/s "
-                  f"(aim 200); tables agree: {same_tables(base / 'w1', base / 'dask')}")
+            for preload, label in (([], "fresh workers"), (["orchestrator.studies.dask_preload"], "workers preloaded")):
+                with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  preload=preload) as cl:
+                    wd, nd = cli_campaign(case, base / "dask", BIG, ["--scheduler", cl.scheduler_address])
+                print(f"960-release campaign, Dask LocalCluster of 2 workers, {label}: {wd:6.2f} s, "
+                      f"{nd / wd:6.1f} releases/s (aim 200); tables agree: {same_tables(base / 'w1', base / 'dask')}")
         ws, ns = cli_campaign(case, base / "small", SMALL, ["--workers", "2"])
         print(f"{ns}-release campaign, 2 workers: {ws:6.2f} s, {ns / ws:6.1f} releases/s (aim 100)")
     finally:

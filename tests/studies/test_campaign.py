@@ -307,12 +307,20 @@ def test_the_start_method_is_chosen_or_refused_by_name(monkeypatch):
     assert default_start_method() == "forkserver"  # on Linux
 
 
+def _release_path_imported():
+    return "orchestrator.cosim.simulator" in sys.modules
+
+
 def test_dask_cluster_gives_the_bit_identical_table(small_case, reference, tmp_path):
-    from distributed import LocalCluster
+    """With the workers' preload (studies/dask_preload.py: the release path imported at their start;
+    tests/studies/test_probabilistic_studies.py runs a cluster without it)."""
+    from distributed import Client, LocalCluster
 
     env = {"PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                      env=env) as cluster:
+                      env=env, preload=["orchestrator.studies.dask_preload"]) as cluster:
+        with Client(cluster) as client:
+            assert set(client.run(_release_path_imported).values()) == {True}  # before any task
         # as from the command line: --scheduler ADDRESS (run_campaign makes the executor)
         res = run_campaign(small_case, tmp_path / "dask", scheduler=cluster.scheduler_address, envelope=ENVELOPE,
                            simulation=SIMULATION, progress=False, histories=0)

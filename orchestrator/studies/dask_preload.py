@@ -1,0 +1,21 @@
+"""A Dask worker preload: the release path imported when the worker starts, not at its first task.
+
+    dask worker tcp://host:8786 --nthreads 1 --preload orchestrator.studies.dask_preload
+    LocalCluster(..., preload=["orchestrator.studies.dask_preload"])
+
+A fresh Dask worker imports scipy, FCL, fmpy, pydantic and the project (about half a second of
+CPU) when its first campaign task arrives, inside that campaign's time; with this preload it does
+so once, when the cluster starts, as the local pool's fork server does (studies/forkserver.py).
+(Dask's nanny already starts its workers with OPENBLAS/OMP/MKL_NUM_THREADS=1, what
+core/threads.py sets for the local pool.)  Nothing else changes: a worker without the preload
+gives the same records.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from .forkserver import FORKSERVER_PRELOAD
+
+for _name in FORKSERVER_PRELOAD:
+    importlib.import_module(_name)
