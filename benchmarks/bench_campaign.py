@@ -19,11 +19,15 @@ Before them, start-up: ``storesep run --no-report`` on the SPICE nominal release
 ``--version``, each its own process, interleaved with the bare interpreter (``python -c pass``,
 the baseline) over 7 rounds; median, min and max wall time.
 
+The campaign runs are repeated ``--rounds`` times (the host's speed drifts up to 2x within a
+minute): each round's figures, then the median, min and max of each, the parallel efficiency
+against the 1-worker run of the same round.
+
 Aims (issue 14): one ``run --no-report`` under 1 s; 960 on 2 workers >= 250 releases/s with
 efficiency >= 0.85; on Dask >= 200/s; 240 on 2 workers >= 100/s.  The campaign tables of the
 three 960 runs must agree.
 
-    python benchmarks/bench_campaign.py [--skip-dask] [--startup-only] [--keep DIR]
+    python benchmarks/bench_campaign.py [--rounds 3] [--skip-dask] [--startup-only] [--keep DIR]
 """
 
 from __future__ import annotations
@@ -105,10 +109,35 @@ def same_tables(a: Path, b: Path) -> bool:
     return ta[cols].equals(tb[cols])
 
 
+def campaign_round(case: Path, base: Path, dask: bool) -> dict:
+    """One round of the campaign runs, in this order: {name: (wall s, releases)}; the tables of
+    the 960s are checked against the 1-worker one."""
+    got = {"960, 1 worker": cli_campaign(case, base / "w1", BIG, ["--workers", "1"]),
+           "960, 2 workers": cli_campaign(case, base / "w2", BIG, ["--workers", "2"])}
+    agree = [same_tables(base / "w1", base / "w2")]
+    if dask:
+        from dask.distributed import LocalCluster
+
+        for preload, label in (([], "fresh workers"), (["orchestrator.studies.dask_preload"], "workers preloaded")):
+            with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                              preload=preload) as cl:
+                got[f"960, Dask 2 workers, {label}"] = cli_campaign(case, base / "dask", BIG,
+                                                                    ["--scheduler", cl.scheduler_address])
+            agree.append(same_tables(base / "w1", base / "dask"))
+    got["240, 2 workers"] = cli_campaign(case, base / "small", SMALL, ["--workers", "2"])
+    got["tables agree"] = all(agree)
+    return got
+
+
+AIMS = {"960, 2 workers": 250, "960, Dask 2 workers, fresh workers": 200, "960, Dask 2 workers, workers preloaded": 200,
+        "240, 2 workers": 100}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--case", default=str(ROOT / "cases" / "f16_spice"))
     ap.add_argument("--skip-dask", action="store_true")
+    ap.add_argument("--rounds", type=int, default=3, help="rounds of the campaign runs (the host drifts: default 3)")
     ap.add_argument("--startup-only", action="store_true", help="only the start-up of run --no-report")
     ap.add_argument("--keep", help="keep the campaign folders here")
     args = ap.parse_args(argv)
@@ -128,24 +157,29 @@ def main(argv=None):
         floor = release_floor(case)
         print(f"one release in process (a sample of the 960, no campaign machinery): {floor * 1e3:.2f} ms; "
               f"floor for 960 on 2 workers {960 * floor / 2:.2f} s = {2 / floor:.0f} releases/s")
-        w1, n1 = cli_campaign(case, base / "w1", BIG, ["--workers", "1"])
-        print(f"960-release campaign, 1 worker:  {w1:6.2f} s, {n1 / w1:6.1f} releases/s (baseline)")
-        w2, n2 = cli_campaign(case, base / "w2", BIG, ["--workers", "2"])
-        eff = (w1 / w2) / 2
-        print(f"960-release campaign, 2 workers: {w2:6.2f} s, {n2 / w2:6.1f} releases/s (aim 250), speed-up "
-              f"{w1 / w2:.2f}, parallel efficiency {eff:.2f} (aim 0.85); tables agree: "
-              f"{same_tables(base / 'w1', base / 'w2')}")
-        if not args.skip_dask:
-            from dask.distributed import LocalCluster
-
-            for preload, label in (([], "fresh workers"), (["orchestrator.studies.dask_preload"], "workers preloaded")):
-                with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                  preload=preload) as cl:
-                    wd, nd = cli_campaign(case, base / "dask", BIG, ["--scheduler", cl.scheduler_address])
-                print(f"960-release campaign, Dask LocalCluster of 2 workers, {label}: {wd:6.2f} s, "
-                      f"{nd / wd:6.1f} releases/s (aim 200); tables agree: {same_tables(base / 'w1', base / 'dask')}")
-        ws, ns = cli_campaign(case, base / "small", SMALL, ["--workers", "2"])
-        print(f"{ns}-release campaign, 2 workers: {ws:6.2f} s, {ns / ws:6.1f} releases/s (aim 100)")
+        rates: dict = {}
+        effs = []
+        for k in range(1, max(1, args.rounds) + 1):
+            got = campaign_round(case, base, not args.skip_dask)
+            w1 = got["960, 1 worker"][0]
+            w2 = got["960, 2 workers"][0]
+            effs.append(w1 / w2 / 2)
+            parts = []
+            for name, v in got.items():
+                if name == "tables agree":
+                    continue
+                wall, n = v
+                rates.setdefault(name, []).append(n / wall)
+                parts.append(f"{name} {wall:.2f} s = {n / wall:.1f}/s")
+            print(f"round {k}: " + "; ".join(parts) + f"; parallel efficiency {effs[-1]:.2f}; tables agree: "
+                  f"{got['tables agree']}", flush=True)
+        for name, v in rates.items():
+            aim = f" (aim {AIMS[name]}: met in {sum(x >= AIMS[name] for x in v)} of {len(v)})" if name in AIMS else \
+                " (baseline)"
+            print(f"{name}: median {statistics.median(v):.1f} releases/s, min {min(v):.1f}, max {max(v):.1f}{aim}")
+        print(f"parallel efficiency (2 workers against 1 in the same round): median {statistics.median(effs):.2f}, "
+              f"min {min(effs):.2f}, max {max(effs):.2f} (aim 0.85: met in {sum(e >= 0.85 for e in effs)} of "
+              f"{len(effs)})")
     finally:
         if not args.keep:
             shutil.rmtree(tmp, ignore_errors=True)
