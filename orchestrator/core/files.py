@@ -1,7 +1,8 @@
 """The one way the project writes a file: atomically, with one JSON policy.
 
-Every result file (summary, tables, reports, campaign records, built FMUs) goes
-through :func:`atomic_write`: the content is written to a temporary file beside
+Every result file (summary, tables, reports, built FMUs) goes
+through :func:`atomic_write` (a campaign's release records are lines appended to one log:
+studies/store.py): the content is written to a temporary file beside
 the target, flushed to disk, made readable by everyone (0644, like any other
 tool's output) and renamed over the target.  A reader therefore sees the old
 file or the new one, never half of one; a writer that fails leaves nothing.
@@ -83,7 +84,7 @@ def atomic_write(path: str | Path, writer, durable: bool = True) -> Path:
 
     ``durable=False`` skips the fsync: the file is still complete or absent for any reader
     and after any crash of the process, but after a power cut it may be missing or
-    unreadable (for records whose reader checks them and runs them again: studies/store.py)."""
+    unreadable (for files whose reader checks them and makes them again)."""
     path = Path(path)
     names: list = []
     # Everything from the creation of the temporary to the rename is inside the try: a Ctrl-C

@@ -79,6 +79,10 @@ class ReleaseEvaluator:
         self.stats = RunStats()
         self._seq: dict = defaultdict(int)
 
+    def close(self) -> None:
+        """Close the record log (the executor is the caller's)."""
+        self.store.close()
+
     def start(self, warm: list[dict] | None = None):
         """Start the executor's workers (they load the case while the caller prepares)."""
         self.executor.start(self.case_ref, warm=warm)

@@ -78,6 +78,7 @@ def run_montecarlo_study(case_path, out, *, base_changes: dict | None = None, sa
     out.mkdir(parents=True, exist_ok=True)
     own = executor is None
     executor = make_executor(workers, scheduler) if own else executor
+    ev = None
     try:
         ev = ReleaseEvaluator(case_path, out, executor, simulation, progress)
         case = ev.case
@@ -105,6 +106,8 @@ def run_montecarlo_study(case_path, out, *, base_changes: dict | None = None, sa
             res.comparison, res.disagreements = compare_rankings(res.sobol.indices, res.oat)
         _write_montecarlo_study(res, inputs, _run_info(ev, executor, t0))
     finally:
+        if ev is not None:
+            ev.close()
         if own:
             executor.close()
     return res
@@ -153,6 +156,7 @@ def run_boundary_study(case_path, out, *, configuration: str, span: str, criteri
     settings = settings or BoundarySettings()
     own = executor is None
     executor = make_executor(workers, scheduler) if own else executor
+    ev = None
     try:
         ev = ReleaseEvaluator(case_path, out, executor, simulation, progress)
         case = ev.case
@@ -168,6 +172,8 @@ def run_boundary_study(case_path, out, *, configuration: str, span: str, criteri
                   "run": _run_info(ev, executor, t0)}
         write_boundary(out, study, inputs)
     finally:
+        if ev is not None:
+            ev.close()
         if own:
             executor.close()
     return BoundaryRun(out, case, base, study, {**study.manifest, **inputs})

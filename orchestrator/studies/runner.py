@@ -79,9 +79,12 @@ def run_tasks(tasks: list[Task], store: ResultStore, executor, case_ref: CaseRef
     except BaseException:
         if hasattr(gen, "close"):
             gen.close()  # the executor stops its workers and keeps what finished in .salvaged
-        for rec in getattr(executor, "salvaged", None) or []:
-            if rec.get("run_id") in unique and rec["run_id"] not in records:
-                take(rec)
+        try:
+            for rec in getattr(executor, "salvaged", None) or []:
+                if rec.get("run_id") in unique and rec["run_id"] not in records:
+                    take(rec)
+        except Exception as exc:  # the store failing again (a full disk): the first error is the one to show
+            logger.debug(f"finished releases not stored after the error: {type(exc).__name__}: {exc}")
         bar.close()
         raise
     bar.close()

@@ -8,6 +8,7 @@ import os
 import weakref
 from pathlib import Path
 
+from ..core.errors import InputError
 from ..core.files import FILE_MODE, json_text
 
 LOG_NAME = "records.jsonl"
@@ -18,12 +19,14 @@ class ResultStore:
 
     ``save`` writes a record's whole line with one ``write`` on a descriptor opened with
     O_APPEND (no temporary, no rename: a release record cost the campaign's parent about 0.7 ms of
-    system time through the one-file-per-record store, more than a fifth of a release).  Another
-    process appending to the same log does not interleave with it.  A line cut short (the
-    process killed inside the write) does not parse and is ignored, its release runs again; the
-    next writer first ends that line.  A later record of a run replaces an earlier one (a retried
-    infrastructure failure, a damaged line run again).  Records are not fsynced (that cost more
-    than a release): after a power cut the newest ones may be missing, and they are run again.
+    system time through the one-file-per-record store, more than a fifth of a release).  On a
+    local file system another process appending to the same log does not interleave with it (on
+    NFS appends from several hosts can: one campaign per folder).  A line cut short (the process
+    killed inside the write, a full disk) does not parse and is ignored, its release runs again;
+    the next write first ends that line.  A later record of a run replaces an earlier one (a
+    retried infrastructure failure, a damaged line run again).  Records are not fsynced (that
+    cost more than a release): after a power cut the newest ones may be missing, and they are
+    run again.  A log that cannot be read or written is an InputError naming it.
 
     Folders written before the log (one file per record, ``runs/<id[:2]>/<id>.json``) are read
     as they are: their records count, a record of the log replaces a file's.
@@ -37,6 +40,7 @@ class ResultStore:
         self._records: dict | None = None  # read at the first question
         self._fd: int | None = None
         self._finalizer = None
+        self._torn = False  # a write that failed part-way: the next one ends its line first
 
     # -- reading ------------------------------------------------------------------------------
     def _read(self) -> dict:
@@ -52,6 +56,8 @@ class ResultStore:
             data = self.log.read_bytes()
         except FileNotFoundError:
             data = b""
+        except OSError as exc:
+            raise InputError(f"{self.log}: the record log cannot be read ({exc.strerror or exc})") from None
         for line in data.split(b"\n"):
             try:
                 rec = json.loads(line)
@@ -78,8 +84,7 @@ class ResultStore:
         fd = os.open(self.log, os.O_RDWR | os.O_APPEND | os.O_CREAT, FILE_MODE)  # read: its last byte
         try:
             size = os.fstat(fd).st_size
-            if size and os.pread(fd, 1, size - 1) != b"\n":
-                os.write(fd, b"\n")  # end the line a killed writer left cut short
+            self._torn = bool(size) and os.pread(fd, 1, size - 1) != b"\n"  # a killed writer's line
         except BaseException:
             os.close(fd)
             raise
@@ -90,10 +95,17 @@ class ResultStore:
     def save(self, record: dict) -> Path:
         """Append the record (one line); returns the log's path."""
         line = (json_text(record, indent=None) + "\n").encode("utf-8")
-        fd = self._fd if self._fd is not None else self._open()
-        view = memoryview(line)
-        while view:  # a regular file takes it in one write; the loop is for a short one
-            view = view[os.write(fd, view):]
+        try:
+            fd = self._fd if self._fd is not None else self._open()
+            view = memoryview(b"\n" + line if self._torn else line)
+            self._torn = True  # until the whole line is in
+            while view:  # a regular file takes it in one write; the loop is for a short one
+                view = view[os.write(fd, view):]
+            self._torn = False
+        except OSError as exc:
+            raise InputError(f"{self.log}: a release record cannot be written ({exc.strerror or exc}); the "
+                             f"records written so far are kept: fix this, then run the same command again to "
+                             f"resume") from None
         if self._records is not None:
             self._records[record["run_id"]] = record
         return self.log

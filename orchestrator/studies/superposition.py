@@ -149,10 +149,10 @@ def superpose(table2, method: str = "rss", criterion_in: float = 1.0, groups: di
     order = list(dict.fromkeys(member_of.get(p, p) for p in params))
     for name in order:
         idx = [i for i, p in enumerate(params) if member_of.get(p, p) == name]
-        delta = d_all[idx] - baseline
-        n_missing = int(np.isnan(delta).sum())
-        if n_missing < len(idx):
-            k = idx[int(np.nanargmin(delta))]  # the first of the smallest, as pandas idxmin
+        known = [i for i in idx if not math.isnan(d_all[i])]
+        n_missing = len(idx) - len(known)
+        if known:
+            k = min(known, key=lambda i: d_all[i] - baseline)  # the first of the smallest, as pandas idxmin
             worst_delta = float(d_all[k] - baseline)
             worst_tested = f"{params[k]}: {tested[k]}" if name != params[k] else str(tested[k])
         else:

@@ -25,6 +25,7 @@ import pytest
 from orchestrator.case.loader import load_case
 from orchestrator.studies.campaign import run_campaign
 from orchestrator.studies.executors import LocalPoolExecutor, SerialExecutor, execute_task
+from orchestrator.core.errors import InputError
 from orchestrator.studies.store import LOG_NAME, ResultStore
 from orchestrator.studies.table import build_table
 from orchestrator.studies.superposition import superpose
@@ -144,6 +145,42 @@ def test_result_store_appends_and_ignores_damaged_lines(tmp_path):
     # a line that is not a record, or of another layout, counts for nothing
     p.write_text(p.read_text() + "[1, 2]\n" + json.dumps({"status": "ok"}) + "\n")
     assert ResultStore(tmp_path).stored_ids() == {rec["run_id"], other["run_id"]}
+
+
+def test_result_store_write_errors_are_named_and_a_cut_line_does_not_take_the_next(tmp_path, monkeypatch):
+    """A write that fails part-way (a full disk) is an InputError naming the log; the next record
+    starts on a line of its own and the store counts only what is on disk."""
+    import errno
+
+    import orchestrator.studies.store as st
+
+    recs = [{"run_id": f"{i:02d}" + "0" * 62, "status": "ok", "note": f"line{i}"} for i in range(3)]
+    real_write = os.write
+    calls = []
+
+    def full_disk(fd, data):
+        calls.append(len(data))
+        if len(calls) == 1:  # the second record: 15 bytes, then the disk is full
+            real_write(fd, bytes(data[:15]))
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_write(fd, data)
+
+    with ResultStore(tmp_path) as store:
+        store.records()  # the index read first: a failed save must not enter it
+        store.save(recs[0])
+        monkeypatch.setattr(st.os, "write", full_disk)
+        with pytest.raises(InputError, match=r"records\.jsonl: a release record cannot be written \(No space"):
+            store.save(recs[1])
+        store.save(recs[2])
+        monkeypatch.undo()
+        assert store.stored_ids() == {recs[0]["run_id"], recs[2]["run_id"]}
+    assert ResultStore(tmp_path).stored_ids() == {recs[0]["run_id"], recs[2]["run_id"]}
+    # a log that cannot be read: named, not a traceback
+    log = tmp_path / "runs" / LOG_NAME
+    log.unlink()
+    log.mkdir()
+    with pytest.raises(InputError, match=r"records\.jsonl: the record log cannot be read"):
+        ResultStore(tmp_path).load(recs[0]["run_id"])
 
 
 def test_result_store_reads_the_one_file_per_record_layout(tmp_path):

@@ -98,6 +98,11 @@ def test_the_worst_tested_value_ties_groups_and_missing_runs():
     assert c["g"]["most_adverse_in"] == pytest.approx(-0.8)
     assert math.isnan(c["d"]["worst_delta_in"]) and c["d"]["worst_tested_value"] == ""
     assert (c["d"]["n_missing"], c["d"]["most_adverse_in"]) == (2, 0.0) and r["verdict"] == "incomplete"
+    # a parameter whose only known value is +inf (a hand-written table): that value, not the missing one
+    t = pd.DataFrame({"parameter": ["baseline", "a", "a"], "tested_value": ["-", "lo", "hi"],
+                      "d_min_in": [5.0, nan, float("inf")]})
+    a = superpose(t)["contributions"][0]
+    assert a["worst_tested_value"] == "hi" and a["worst_delta_in"] == float("inf") and a["n_missing"] == 1
 
 
 def test_read_table2_checks_its_input(tmp_path):
