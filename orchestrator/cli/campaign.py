@@ -19,7 +19,6 @@ ENVELOPE_FLAGS = {"mach": "--env-mach", "altitude_ft": "--env-altitude-ft", "loa
 def _campaign_inputs(args):
     """(base condition changes, envelope overrides, simulation overrides) from the flags."""
     from ..case.loader import CaseError, load_case
-    from ..cosim.contracts import check_contract
     from .common import condition_from_args
 
     given = [flag for f, flag in ENVELOPE_FLAGS.items() if getattr(args, f, None) is not None]
@@ -30,6 +29,8 @@ def _campaign_inputs(args):
         raise CaseError("--workers must be >= 1")
     for role, path in (("store", args.store_fmu), ("ejector", args.ejector_fmu)):
         if path:
+            from ..cosim.contracts import check_contract  # here: fmpy and lxml cost the parent 0.1 s
+
             check_contract(path, role)  # named now (exit 2), not once per release in the workers
     case = load_case(args.case)
     nominal = case.spec.nominal.model_dump()
