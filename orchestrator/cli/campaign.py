@@ -29,7 +29,7 @@ def _campaign_inputs(args):
         raise CaseError("--workers must be >= 1")
     for role, path in (("store", args.store_fmu), ("ejector", args.ejector_fmu)):
         if path:
-            from ..cosim.contracts import check_contract  # here: fmpy and lxml cost the parent 0.1 s
+            from ..cosim.contracts import check_contract  # here: fmpy and lxml cost the parent 0.05 s
 
             check_contract(path, role)  # named now (exit 2), not once per release in the workers
     case = load_case(args.case)

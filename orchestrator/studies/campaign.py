@@ -31,7 +31,7 @@ from .executors import close_simulators, make_executor, worker_simulator
 from .runner import RunStats, run_tasks
 from .sensitivity import base_data, envelope_tasks, problematic_points, stage1_tasks, stage2_tasks
 from .store import ResultStore
-from .superposition import METHODS, TABLE2_SOURCE_COLUMNS, sensitivity_table, superpose
+from .superposition import METHODS, sensitivity_table, superpose
 from .table import build_table
 from .tasks import CaseRef, Task, case_fingerprint, file_digest, fmu_files
 from .tolerances import case_tolerances_path, inertial_tests, read_aero_tolerances
@@ -131,9 +131,8 @@ def _run_stages(case, case_ref, fingerprint, points, tol, tests, base, until, pe
 def _write_superposition(out: Path, problems, table, tests, method, criterion_in) -> list:
     """Table 2 of every problematic point and its superposition; returns the superposition records."""
     sup_rows, sup_json = [], []
-    source = table[TABLE2_SOURCE_COLUMNS] if problems else table
     for pr in problems:
-        t2 = sensitivity_table(pr, source, tests)
+        t2 = sensitivity_table(pr, table, tests)
         name = f"sensitivity_{pr['configuration']}_{pr['span']}" + (f"_{pr['rank']}" if pr["rank"] > 1 else "")
         atomic_write(out / f"{name}.csv", lambda tmp, t2=t2: t2.to_csv(tmp, index=False))
         res = superpose(t2, method=method, criterion_in=criterion_in)

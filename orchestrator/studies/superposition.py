@@ -34,9 +34,8 @@ TABLE2_SOURCE_COLUMNS = ["run_id", "stage", "baseline_run_id", "parameter", "tes
 def sensitivity_table(problem: dict, table, tests=None):
     """The Table 2 of a problematic point: baseline row, then one row per tested value.
 
-    ``table``: the campaign table, or any frame with its TABLE2_SOURCE_COLUMNS (a campaign passes
-    those columns once for all its points: a filter of the whole table costs a take of each of
-    its ~60 columns)."""
+    ``table``: the campaign table, or any frame with its TABLE2_SOURCE_COLUMNS (only those are
+    filtered: a filter of the whole table costs a take of each of its ~60 columns)."""
 
     tests = inertial_tests() if tests is None else tests
     names = {t.parameter: t.name for t in tests}

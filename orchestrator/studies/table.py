@@ -59,16 +59,15 @@ def build_table(tasks: list[Task], records: dict, sensitivity_in: float | None =
         if t.run_id not in seen:
             seen.add(t.run_id)
             ordered.append(t)
-    rows = {} if rows is None else rows
-    out = []
+    cache = {} if rows is None else rows
+    table_rows = []
     for t in ordered:
         rec = records.get(t.run_id)
-        kept = rows.get(t.run_id)
+        kept = cache.get(t.run_id)
         if kept is None or kept[0] is not rec:
-            kept = rows[t.run_id] = (rec, table_row(t, rec, COEFFICIENTS))
-        out.append(kept[1])
-    rows = out
-    df = pd.DataFrame(rows)
+            kept = cache[t.run_id] = (rec, table_row(t, rec, COEFFICIENTS))
+        table_rows.append(kept[1])
+    df = pd.DataFrame(table_rows)
     if df.empty:
         return df
     part_cols = sorted(c for c in df.columns if c.startswith("d_min_in_"))
