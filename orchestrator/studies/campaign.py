@@ -29,7 +29,8 @@ from ..core.provenance import provenance
 from .envelope import EnvelopePoint, envelope_axes, envelope_points, envelope_summary
 from .executors import close_simulators, make_executor, worker_simulator
 from .runner import RunStats, run_tasks
-from .sensitivity import base_data, envelope_tasks, problematic_points, stage1_tasks, stage2_tasks
+from .sensitivity import (StageTwoFeed, base_data, envelope_tasks, problematic_points, stage1_tasks,
+                          stage2_tasks)
 from .store import ResultStore
 from .superposition import METHODS, sensitivity_table, superpose
 from .table import build_table
@@ -101,28 +102,34 @@ def _manifest(case, case_ref, fingerprint, envelope, base, until, per_group, met
 
 def _run_stages(case, case_ref, fingerprint, points, tol, tests, base, until, per_group, store, executor,
                 progress):
-    """Phase 1 (envelope + stage 1) then phase 2 (stage 2 at the problematic points)."""
-    stats = RunStats()
+    """The envelope and stage 1, with each configuration and span's stage 2 joining the same run
+    as soon as that group's stage 1 is in (StageTwoFeed): the workers never wait between stages."""
     records: dict = {}
     crit = case.spec.criteria
     phase1 = envelope_tasks(case, fingerprint, points, base)
     if tol is not None:
         phase1 += stage1_tasks(case, fingerprint, points, tol, base)
-    logger.info(f"{case.name}: {len(points)} envelope point(s); phase 1 (envelope{' + stage 1' if tol else ''}): "
-                f"{len(phase1)} release(s); executor: {executor.describe()}")
-    records, st = run_tasks(phase1, store, executor, case_ref, progress,
-                            "envelope + stage 1" if tol else "envelope", records)
-    stats.add(st)
+    rows: dict = {}  # table rows by run id, built once (table_rows)
+    feed = (StageTwoFeed(case, fingerprint, phase1, points, records, per_group, tests, rows)
+            if until == "stage2" and tol is not None else None)
+    stages = "envelope" + (" + stage 1" if tol else "")
+    logger.info(f"{case.name}: {len(points)} envelope point(s); {stages}: {len(phase1)} release(s)"
+                f"{', then each configuration and span stage 2 as soon as its stage 1 is in' if feed else ''}; "
+                f"executor: {executor.describe()}")
+    stages += " + stage 2" if feed else ""
+    records, stats = run_tasks(phase1, store, executor, case_ref, progress, stages, records, follow=feed)
     tasks = list(phase1)
-    rows: dict = {}  # phase 1's rows, kept for the whole table
     table = build_table(tasks, records, crit.sensitivity_in, rows)
     problems = problematic_points(table, per_group) if tol is not None else []
-    if until == "stage2" and problems:
-        by_id = {t.run_id: t for t in tasks}
-        phase2 = stage2_tasks(case, fingerprint, problems, by_id, tests)
-        logger.info(f"phase 2 (stage 2): {len(problems)} problematic point(s), {len(phase2)} release(s)")
-        records, st = run_tasks(phase2, store, executor, case_ref, progress, "stage 2", records)
-        stats.add(st)
+    if feed and problems:
+        # the whole table's problematic points, in its order (the same as the groups' own)
+        phase2 = stage2_tasks(case, fingerprint, problems, {t.run_id: t for t in tasks}, tests)
+        logger.info(f"stage 2: {len(problems)} problematic point(s), {len(phase2)} release(s)")
+        missing = [t for t in phase2 if t.run_id not in records]
+        if missing:  # none unless a group's points differ from the table's: run them now, never skip them
+            logger.warning(f"stage 2: {len(missing)} release(s) not run with their group; running them now")
+            records, st = run_tasks(missing, store, executor, case_ref, progress, "stage 2", records)
+            stats.add(st)
         tasks += phase2
         table = build_table(tasks, records, crit.sensitivity_in, rows)
     return tasks, records, table, problems, stats

@@ -224,15 +224,24 @@ class SerialExecutor:
 
     workers = 1
 
+    def __init__(self, fn=None):
+        self.fn = fn or execute_task  # (case_ref, task dict) -> record, as LocalPoolExecutor's
+
     def start(self, case_ref: CaseRef, warm=None):
         pass
 
     def describe(self) -> str:
         return "in-process (serial)"
 
-    def map_unordered(self, case_ref: CaseRef, tasks: list[dict]):
-        for t in tasks:
-            yield execute_task(case_ref, t)
+    def map_unordered(self, case_ref: CaseRef, tasks: list[dict], more: deque | None = None):
+        """The records of ``tasks`` and of those the caller puts in ``more`` meanwhile (the same
+        for every executor: studies/runner.py's ``follow``)."""
+        pending = deque(tasks)
+        while pending or more:
+            if more:
+                pending.extend(more)
+                more.clear()
+            yield self.fn(case_ref, pending.popleft())
 
     def close(self):
         pass
@@ -348,16 +357,19 @@ class LocalPoolExecutor:
             chunk.append(pending.popleft())
         return chunk
 
-    def map_unordered(self, case_ref: CaseRef, tasks: list[dict]):
+    def map_unordered(self, case_ref: CaseRef, tasks: list[dict], more: deque | None = None):
         self._join_starter()
         self.salvaged = []
         pending = deque(tasks)
+        more = deque() if more is None else more  # tasks the caller adds while these run
         inflight: dict = {}  # future -> its tasks (run_chunk)
         ready: deque = deque()  # records of finished chunks not handed back yet
         isolate: set = set()  # run ids that were in flight when a worker died
         crashes: dict = {}
         try:
-            while pending or inflight:
+            while pending or inflight or more:
+                pending.extend(more)
+                more.clear()
                 pool = self._get_pool(case_ref)
                 submit_broken = False
                 while pending and len(inflight) < self.window:
@@ -475,21 +487,28 @@ class DaskExecutor:
 
     MAX_CHUNK = 32
 
-    def map_unordered(self, case_ref: CaseRef, tasks: list[dict]):
+    def map_unordered(self, case_ref: CaseRef, tasks: list[dict], more: deque | None = None):
         from distributed import as_completed
 
-        size = self.chunk_size(len(tasks))
-        by_key = {}
-        futures = []
-        for i in range(0, len(tasks), size):
-            chunk = tasks[i:i + size]
-            fut = self.client.submit(execute_tasks, case_ref, chunk, key=f"releases-{chunk[0]['run_id']}-{len(chunk)}",
-                                     pure=False)
-            by_key[fut.key] = chunk
-            futures.append(fut)
+        by_key: dict = {}
+        futures: list = []
+
+        def submit(batch: list) -> list:
+            size = self.chunk_size(len(batch))
+            new = []
+            for i in range(0, len(batch), size):
+                chunk = batch[i:i + size]
+                fut = self.client.submit(execute_tasks, case_ref, chunk,
+                                         key=f"releases-{chunk[0]['run_id']}-{len(chunk)}", pure=False)
+                by_key[fut.key] = chunk
+                new.append(fut)
+            futures.extend(new)
+            return new
+
+        done = as_completed(submit(list(tasks)))
         self.salvaged = []
         try:
-            for fut in as_completed(futures):
+            for fut in done:
                 chunk = by_key[fut.key]
                 try:
                     recs = fut.result()
@@ -497,6 +516,11 @@ class DaskExecutor:
                     recs = [failed_record(t, f"{type(exc).__name__}: {exc}", retry=True) for t in chunk]
                 fut.release()
                 yield from recs
+                if more:  # tasks the caller added meanwhile (studies/runner.py's follow)
+                    batch = list(more)
+                    more.clear()
+                    for f in submit(batch):
+                        done.add(f)
         except BaseException:
             for f in futures:
                 if f.status == "finished":

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 from .progress import progress_bar
@@ -35,33 +36,53 @@ class RunStats:
 
 
 def run_tasks(tasks: list[Task], store: ResultStore, executor, case_ref: CaseRef, progress: bool = True,
-              desc: str = "releases", records: dict | None = None) -> tuple[dict, RunStats]:
+              desc: str = "releases", records: dict | None = None, follow=None) -> tuple[dict, RunStats]:
     """Run the tasks that are not stored yet; returns ({run_id: record}, stats).
 
     Records are saved as they arrive; the progress bar shows runs done (stored
     ones included), failures, and the time left at the current rate.
+
+    ``follow(record)``: called with every record of the run (stored ones first, then each as it
+    arrives), returns the tasks it makes possible (a campaign's stage 2 of a configuration and span
+    once its stage 1 is in); they join the same run, behind the tasks waiting (the executor gets
+    them while it works: no stage waits for the slowest release of the one before).
     """
     t0 = time.perf_counter()
     records = {} if records is None else records
-    unique = {}
-    for t in tasks:
-        unique.setdefault(t.run_id, t)
-    todo = []
-    for rid, t in unique.items():
-        rec = records.get(rid) or store.load(rid)
-        if rec is not None and rec.get("retry"):
-            rec = None  # an infrastructure failure: try again
-        if rec is not None:
-            records[rid] = rec
-        else:
-            todo.append(t)
-    stats = RunStats(total=len(unique), reused=len(unique) - len(todo))
+    unique: dict = {}
+    todo: list = []
+    failed = 0
+    stats = RunStats()
+
+    def admit(new) -> list:
+        """The new tasks to run: those neither known yet nor stored; stored ones are taken."""
+        nonlocal failed
+        run, found = [], []
+        for t in new:
+            if t.run_id in unique:
+                continue
+            unique[t.run_id] = t
+            rec = records.get(t.run_id) or store.load(t.run_id)
+            if rec is not None and rec.get("retry"):
+                rec = None  # an infrastructure failure: try again
+            if rec is None:
+                run.append(t)
+                continue
+            records[t.run_id] = rec
+            stats.reused += 1
+            failed += rec.get("status") != "ok"
+            found.append(rec)
+        for rec in found:  # what a stored record makes possible is admitted the same way
+            run += admit(follow(rec)) if follow else []
+        return run
+
+    todo = admit(tasks)
     logger.debug(f"{desc}: {len(unique)} release(s), {stats.reused} from the store, {len(todo)} to run")
-    failed = sum(1 for rid in unique if rid in records and records[rid].get("status") != "ok")
     bar = progress_bar(total=len(unique), initial=stats.reused, desc=desc, unit="run", enabled=progress)
     bar.set_postfix(failed=failed, refresh=False)
+    more: deque = deque()  # tasks admitted while the executor runs
 
-    def take(rec):
+    def take(rec, then: bool = True):
         nonlocal failed
         store.save(rec)
         records[rec["run_id"]] = rec
@@ -70,9 +91,21 @@ def run_tasks(tasks: list[Task], store: ResultStore, executor, case_ref: CaseRef
         if rec.get("status") != "ok":
             failed += 1
             bar.set_postfix(failed=failed, refresh=False)
+        if then and follow:
+            new = admit(follow(rec))
+            if new:
+                more.extend(t.payload() for t in new)
+                bar.total = len(unique)
+                bar.refresh()
         bar.update(1)
 
-    gen = executor.map_unordered(case_ref, [t.payload() for t in todo]) if todo else iter(())
+    payloads = [t.payload() for t in todo]
+    if not todo:
+        gen = iter(())
+    elif follow:
+        gen = executor.map_unordered(case_ref, payloads, more)
+    else:
+        gen = executor.map_unordered(case_ref, payloads)
     try:
         for rec in gen:
             take(rec)
@@ -82,12 +115,13 @@ def run_tasks(tasks: list[Task], store: ResultStore, executor, case_ref: CaseRef
         try:
             for rec in getattr(executor, "salvaged", None) or []:
                 if rec.get("run_id") in unique and rec["run_id"] not in records:
-                    take(rec)
+                    take(rec, then=False)
         except Exception as exc:  # the store failing again (a full disk): the first error is the one to show
             logger.debug(f"finished releases not stored after the error: {type(exc).__name__}: {exc}")
         bar.close()
         raise
     bar.close()
+    stats.total = len(unique)
     stats.failed = failed
     stats.wall_s = time.perf_counter() - t0
     return records, stats

@@ -19,8 +19,7 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
+from .table import table_rows
 from .tasks import Task, make_task
 from .tolerances import AeroTolerances, inertial_tests
 
@@ -65,41 +64,49 @@ PROBLEM_COLUMNS = ["run_id", "stage", "status", "point", "configuration", "span"
 
 def problematic_points(table, per_group: int = 1) -> list[dict]:
     """Per configuration and span, the envelope point(s) with the smallest stage-1
-    d_min over the combinations (successful runs only), with the worst combination."""
-    # the columns read here only: every filter then takes a dozen columns, not the table's ~60
-    table = table[PROBLEM_COLUMNS]
-    s1 = table[(table["stage"] == "stage1")]
+    d_min over the combinations (successful runs only), with the worst combination.
+
+    ``table``: the campaign table, or its rows as dicts in table order (a configuration and span's
+    rows alone give that group's points, the same as the whole table: StageTwoFeed)."""
+    if isinstance(table, list):
+        rows = table
+    else:  # the columns read here only, as plain rows: one pass, not a filter per group
+        rows = table[PROBLEM_COLUMNS].to_dict("records")
+    s1 = [r for r in rows if r["stage"] == "stage1"]
+    env: dict = {}
+    for r in rows:
+        if r["stage"] == "envelope":
+            env.setdefault(r["point"], r)
+    failed_at: dict = {}
+    groups: dict = {}  # (configuration, span) -> [(d_min, row number, row)] of its successful runs
+    for n, r in enumerate(s1):
+        failed_at[r["point"]] = failed_at.get(r["point"], 0) + (r["status"] != "ok")
+        ok = groups.setdefault((r["configuration"], r["span"]), [])
+        if r["status"] == "ok" and not _missing(r["d_min_in"]):
+            ok.append((float(r["d_min_in"]), n, r))
     out = []
-    if s1.empty:
-        return out
-    s1 = s1.reset_index(drop=True)
-    s1["_row"] = np.arange(len(s1))
-    ok = s1[(s1["status"] == "ok") & s1["d_min_in"].notna()]
-    env = table[table["stage"] == "envelope"].set_index("point")
-    groups = []
-    for key in dict.fromkeys(zip(s1["configuration"], s1["span"])):
-        groups.append(key)
-    for conf, span in groups:
-        g = ok[(ok["configuration"] == conf) & (ok["span"] == span)]
-        if g.empty:
-            continue
+    for (conf, span), runs in groups.items():
         # worst combination at every point: smallest d_min, ties by generation order
-        worst = g.sort_values(["d_min_in", "_row"], kind="mergesort").groupby("point", sort=False).head(1)
-        worst = worst.sort_values(["d_min_in", "_row"], kind="mergesort").head(max(1, per_group))
-        for rank, (_, r) in enumerate(worst.iterrows(), start=1):
-            at = s1[s1["point"] == r["point"]]
-            nom = env.loc[r["point"]] if r["point"] in env.index else None
+        worst: dict = {}
+        for key in sorted(runs, key=lambda x: x[:2]):
+            worst.setdefault(key[2]["point"], key)
+        for rank, (d, _, r) in enumerate(sorted(worst.values(), key=lambda x: x[:2])[:max(1, per_group)], start=1):
+            nom = env.get(r["point"])
             out.append({
                 "configuration": conf, "span": span, "rank": rank, "point": r["point"],
                 "mach": float(r["mach"]), "altitude_ft": float(r["altitude_ft"]),
                 "load_factor": float(r["load_factor"]), "worst_combination": r["combination"],
-                "baseline_run_id": r["run_id"], "baseline_d_min_in": float(r["d_min_in"]),
+                "baseline_run_id": r["run_id"], "baseline_d_min_in": d,
                 "baseline_closest_part": r["closest_part"],
-                "nominal_d_min_in": float(nom["d_min_in"]) if nom is not None else math.nan,
+                "nominal_d_min_in": math.nan if nom is None or _missing(nom["d_min_in"]) else float(nom["d_min_in"]),
                 "nominal_run_id": nom["run_id"] if nom is not None else "",
-                "stage1_failed_at_point": int((at["status"] != "ok").sum()),
+                "stage1_failed_at_point": failed_at[r["point"]],
             })
     return out
+
+
+def _missing(v) -> bool:
+    return v is None or (isinstance(v, float) and math.isnan(v))
 
 
 def stage2_tasks(case, fingerprint, problems: list[dict], tasks_by_id: dict, tests=None) -> list[Task]:
@@ -114,3 +121,42 @@ def stage2_tasks(case, fingerprint, problems: list[dict], tasks_by_id: dict, tes
             out.append(make_task(case, fingerprint, "stage2", f"{t.parameter}={t.value:g}", base.point, data, meta,
                                  seq=i * len(tests) + j))
     return out
+
+
+class StageTwoFeed:
+    """Stage 2 of each configuration and span, the moment that group's envelope and stage-1
+    records are in (studies/runner.py's ``follow``): while the other groups' stage 1 runs, so no
+    worker waits at a barrier between the stages.  A group's problematic points depend on its own
+    runs only, so they are the same as those of the whole table (``problematic_points``).
+
+    ``phase1``: the envelope and stage-1 tasks; ``points``: their envelope points; ``records``: the
+    run's {run_id: record} (filled by run_tasks before it calls this); ``rows``: table_rows' cache."""
+
+    def __init__(self, case, fingerprint, phase1: list[Task], points, records: dict, per_group: int = 1,
+                 tests=None, rows: dict | None = None):
+        self.case, self.fingerprint, self.records = case, fingerprint, records
+        self.per_group, self.tests = per_group, tests
+        self.rows = {} if rows is None else rows
+        group_of_point = {p.id: (p.configuration, p.span) for p in points}
+        self.by_id = {t.run_id: t for t in phase1}
+        self.members: dict = {}  # group -> its tasks
+        self.group_of: dict = {}  # run id -> group
+        for t in phase1:
+            g = group_of_point[t.point]
+            self.members.setdefault(g, []).append(t)
+            self.group_of[t.run_id] = g
+        self.waiting = {g: {t.run_id for t in ts} for g, ts in self.members.items()}
+        self.problems: dict = {}  # group -> its problematic points, once known
+
+    def __call__(self, record: dict) -> list[Task]:
+        g = self.group_of.get(record.get("run_id"))
+        left = self.waiting.get(g)
+        if left is None:
+            return []
+        left.discard(record["run_id"])
+        if left:
+            return []
+        del self.waiting[g]
+        self.problems[g] = found = problematic_points(table_rows(self.members[g], self.records, self.rows),
+                                                      self.per_group)
+        return stage2_tasks(self.case, self.fingerprint, found, self.by_id, self.tests)

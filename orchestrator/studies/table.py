@@ -47,12 +47,12 @@ def table_row(task: Task, rec: dict | None, coefficients) -> dict:
     return row
 
 
-def build_table(tasks: list[Task], records: dict, sensitivity_in: float | None = None, rows: dict | None = None):
-    """The campaign table: one row per run, sorted by stage then generation order.
+def table_rows(tasks: list[Task], records: dict, rows: dict | None = None) -> list[dict]:
+    """The table's rows as dicts, in its order (stage, then generation order; one per run id).
 
-    ``rows``: {run_id: (record, row)} kept by the caller between tables of the same campaign (the
-    table after phase 1, then the whole one): a run whose record is the same object keeps its
-    row."""
+    ``rows``: {run_id: (record, row)} kept by the caller between tables of the same campaign (a
+    configuration and span's rows while stage 1 runs, then the whole table): a run whose record is
+    the same object keeps its row."""
     seen = set()
     ordered = []
     for t in sorted(tasks, key=Task.sort_key):
@@ -60,14 +60,20 @@ def build_table(tasks: list[Task], records: dict, sensitivity_in: float | None =
             seen.add(t.run_id)
             ordered.append(t)
     cache = {} if rows is None else rows
-    table_rows = []
+    out = []
     for t in ordered:
         rec = records.get(t.run_id)
         kept = cache.get(t.run_id)
         if kept is None or kept[0] is not rec:
             kept = cache[t.run_id] = (rec, table_row(t, rec, COEFFICIENTS))
-        table_rows.append(kept[1])
-    df = pd.DataFrame(table_rows)
+        out.append(kept[1])
+    return out
+
+
+def build_table(tasks: list[Task], records: dict, sensitivity_in: float | None = None, rows: dict | None = None):
+    """The campaign table: one row per run, sorted by stage then generation order (``rows``:
+    table_rows' cache)."""
+    df = pd.DataFrame(table_rows(tasks, records, rows))
     if df.empty:
         return df
     part_cols = sorted(c for c in df.columns if c.startswith("d_min_in_"))

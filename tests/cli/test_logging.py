@@ -72,7 +72,7 @@ def test_a_campaign_phase_line_is_a_log_record_not_a_print(tmp_path, caplog, fmu
                          simulation={"t_end_s": 0.05}, until="envelope", progress=False, histories=0)
     finally:
         ex.close()
-    phase = [r for r in caplog.records if "phase 1 (envelope)" in r.getMessage()]
+    phase = [r for r in caplog.records if "envelope point(s); envelope: 1 release(s)" in r.getMessage()]
     assert phase and phase[0].name == "orchestrator.studies.campaign" and phase[0].levelno == logging.INFO
 
 

@@ -420,6 +420,46 @@ def test_closing_the_stream_mid_chunk_hands_back_every_finished_release(tmp_path
     assert len(finished) >= 5  # the first chunk of four and more: records beyond the one taken
 
 
+def _ok(case_ref, task):
+    """A stand-in release that takes 5 ms and succeeds."""
+    time.sleep(0.005)
+    return {**task, "status": "ok", "reason": "", "summary": None, "pid": os.getpid()}
+
+
+@pytest.mark.parametrize("pool", [False, True])
+def test_tasks_a_record_makes_possible_join_the_same_run_once_each(tmp_path, pool):
+    """run_tasks' ``follow``: the tasks it returns for a record (a stage 2 once its group is in) run
+    in the same stream on the pool, each once; a stored record is followed too and a task already
+    known or stored is not run again."""
+    from orchestrator.studies.runner import run_tasks
+    from orchestrator.studies.tasks import Task
+
+    def task(name):
+        return Task(name.encode().hex().ljust(64, "0"), "x", name, "p", {})
+
+    first = [task(f"a{i}") for i in range(12)]
+    then = {"a3": ["b0", "b1", "a1"], "b0": ["c0"], "a9": ["d0", "b1"], "d0": ["e0"]}
+    followed = []
+
+    def follow(rec):
+        followed.append(rec["label"])
+        return [task(n) for n in then.get(rec["label"], [])]
+
+    with ResultStore(tmp_path) as store:
+        store.save({**task("a9").payload(), "status": "ok", "reason": "", "summary": None})
+        store.save({**task("e0").payload(), "status": "ok", "reason": "", "summary": None})
+        ex = LocalPoolExecutor(2, fn=_ok) if pool else SerialExecutor(fn=_ok)
+        try:
+            records, stats = run_tasks(first, store, ex, CaseRef("/nonexistent-case"), False, "x", follow=follow)
+        finally:
+            ex.close()
+    names = {r["label"] for r in records.values()}
+    assert names == {f"a{i}" for i in range(12)} | {"b0", "b1", "c0", "d0", "e0"}
+    assert sorted(followed) == sorted(names)  # every record followed once, stored ones included
+    assert (stats.total, stats.reused, stats.executed) == (17, 2, 15)
+    assert len(stats.executed_ids) == len(set(stats.executed_ids)) == 15
+
+
 # -- interrupting a real campaign (a subprocess, as from the shell) ---------------------------------------------
 
 def _start(case, out, *extra):

@@ -275,3 +275,21 @@ def test_problematic_points_are_the_smallest_stage1_dmin_per_configuration_and_s
         ("tank", 1, "tank/S0/M0.95/H8000/N1"), ("tank", 2, "tank/S0/M0.9/H8000/N1"),
         ("clean", 1, "clean/S0/M0.9/H8000/N1"), ("clean", 2, "clean/S0/M0.95/H8000/N1")]
     assert two[1]["stage1_failed_at_point"] == 1
+
+
+def test_a_groups_own_rows_give_its_problematic_points_as_the_whole_table_does():
+    """StageTwoFeed finds a configuration and span's points from its rows alone, while the other
+    groups still run: the same points, ranks, worst combinations and failure counts as the whole
+    table, for one and for two points per group."""
+    t = _synthetic_table()
+    rows = t.to_dict("records")
+    for per_group in (1, 2, 3):
+        whole = problematic_points(t, per_group)
+        by_group = []
+        for conf in ("tank", "clean"):
+            by_group += problematic_points([r for r in rows if r["configuration"] == conf], per_group)
+        assert by_group == whole and problematic_points(rows, per_group) == whole
+    # a group whose stage-1 runs all failed has no problematic point; the others keep theirs
+    failed = [{**r, "status": "failed", "d_min_in": float("nan")} if r["configuration"] == "tank" and
+              r["stage"] == "stage1" else r for r in rows]
+    assert [p["configuration"] for p in problematic_points(failed)] == ["clean"]
