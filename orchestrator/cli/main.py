@@ -355,6 +355,11 @@ def main(argv=None) -> int:
         provenance.set_command([])  # a later library call in this process is not this command's
 
 
+def threads_to_wait_for() -> list:
+    """The threads a normal exit would wait for: alive, not daemons, not the main one."""
+    return [t for t in threading.enumerate() if t.is_alive() and not t.daemon and t is not threading.main_thread()]
+
+
 def console_main() -> None:
     """``storesep`` and ``python -m orchestrator``: ``main()``, then the process ends at once.
 
@@ -363,9 +368,11 @@ def console_main() -> None:
     every module and object one by one: 0.1-0.2 s after a release, measured, for nothing.  So
     the exit handlers run (FMU instances closed, logging flushed, multiprocessing's clean-up),
     the standard streams are flushed, and the process exits with main's code.  With a thread
-    still running (none of the project's commands leaves one) the normal exit waits for it."""
+    still running that is not a daemon (none of the project's commands leaves one) the normal exit
+    waits for it; daemon threads (tqdm's monitor, which every progress bar starts) do not hold a
+    normal exit either."""
     code = main()
-    if threading.active_count() > 1:
+    if threads_to_wait_for():
         sys.exit(code)
     atexit._run_exitfuncs()  # what the interpreter would run first at exit (CPython's atexit)
     for stream in (sys.stdout, sys.stderr):

@@ -130,3 +130,25 @@ def test_help_lists_the_commands_and_the_message_flags(capsys):
     assert exc.value.code == 0
     out = capsys.readouterr().out
     assert out.startswith("usage: storesep") and "campaign" in out and "--quiet" in out and "exit codes" in out
+
+
+def test_the_console_exit_waits_for_a_thread_only_when_a_normal_exit_would():
+    """A daemon thread (tqdm's monitor, started by every progress bar, a campaign's too) does not
+    hold a normal exit, so it does not send console_main to the slow one; any other thread does."""
+    import threading
+
+    from orchestrator.cli.main import threads_to_wait_for
+
+    stop = threading.Event()
+    daemon = threading.Thread(target=stop.wait, daemon=True)
+    other = threading.Thread(target=stop.wait, daemon=False)
+    daemon.start()
+    try:
+        assert daemon not in threads_to_wait_for()
+        other.start()
+        assert other in threads_to_wait_for() and daemon not in threads_to_wait_for()
+    finally:
+        stop.set()
+        daemon.join()
+        other.join()
+    assert other not in threads_to_wait_for()
