@@ -21,6 +21,11 @@ FORKSERVER_PRELOAD = ["orchestrator.studies.executors", "orchestrator.cosim.simu
                       "scipy.interpolate"]  # the last one: a worker's first release interpolates the aero tables
 
 
+# Imported by the fork server alone, after the release path: its exit skips the interpreter's
+# teardown (forkserver_exit.py says why); not part of FORKSERVER_PRELOAD, which Dask workers import.
+FORKSERVER_EXIT = "orchestrator.studies.forkserver_exit"
+
+
 def default_start_method() -> str:
     """"forkserver" where there is one (Linux, macOS): a clean server process imports the release
     path once and each worker is forked from it, so the workers do not each import scipy, FCL,
@@ -44,6 +49,6 @@ def context(start_method: str):
     if start_method == "forkserver":
         from multiprocessing import forkserver
 
-        ctx.set_forkserver_preload(FORKSERVER_PRELOAD)
+        ctx.set_forkserver_preload(FORKSERVER_PRELOAD + [FORKSERVER_EXIT])
         forkserver.ensure_running()
     return ctx

@@ -344,6 +344,27 @@ def test_the_start_method_is_chosen_or_refused_by_name(monkeypatch):
     assert default_start_method() == "forkserver"  # on Linux
 
 
+def test_the_fork_server_alone_imports_its_quick_exit_and_it_flushes_then_ends_at_once(tmp_path):
+    """The fork server's preload ends with forkserver_exit (its exit skips the teardown, which would
+    keep a caller's pipes open ~0.07 s after the command); Dask workers import FORKSERVER_PRELOAD,
+    which does not hold it.  Imported, it ends the process at exit with code 0, after flushing the
+    output, before the exit handlers registered earlier."""
+    import multiprocessing.forkserver as mpf
+
+    from orchestrator.studies import forkserver as fs
+
+    fs.context("forkserver")
+    assert mpf._forkserver._preload_modules[-1] == fs.FORKSERVER_EXIT
+    assert fs.FORKSERVER_EXIT not in fs.FORKSERVER_PRELOAD
+    marker = tmp_path / "earlier_handler_ran"
+    code = (f"import atexit, pathlib, sys; atexit.register(pathlib.Path({str(marker)!r}).touch); "
+            f"import {fs.FORKSERVER_EXIT}; sys.stdout.write('written, not yet flushed'); raise SystemExit(5)")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert (proc.returncode, proc.stdout) == (0, "written, not yet flushed"), proc.stderr
+    assert not marker.exists()
+
+
 def _release_path_imported():
     return "orchestrator.cosim.simulator" in sys.modules
 
