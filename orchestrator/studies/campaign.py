@@ -33,7 +33,7 @@ from .sensitivity import (StageTwoFeed, base_data, envelope_tasks, problematic_p
                           stage2_tasks)
 from .store import ResultStore
 from .superposition import METHODS, sensitivity_table, superpose
-from .table import build_table
+from .table import build_table, table_rows
 from .tasks import CaseRef, Task, case_fingerprint, file_digest, fmu_files
 from .tolerances import case_tolerances_path, inertial_tests, read_aero_tolerances
 
@@ -119,10 +119,9 @@ def _run_stages(case, case_ref, fingerprint, points, tol, tests, base, until, pe
     stages += " + stage 2" if feed else ""
     records, stats = run_tasks(phase1, store, executor, case_ref, progress, stages, records, follow=feed)
     tasks = list(phase1)
-    table = build_table(tasks, records, crit.sensitivity_in, rows)
-    problems = problematic_points(table, per_group) if tol is not None else []
+    # the whole table's problematic points, in its order (the same as the groups' own), from its rows
+    problems = problematic_points(table_rows(tasks, records, rows), per_group) if tol is not None else []
     if feed and problems:
-        # the whole table's problematic points, in its order (the same as the groups' own)
         phase2 = stage2_tasks(case, fingerprint, problems, {t.run_id: t for t in tasks}, tests)
         logger.info(f"stage 2: {len(problems)} problematic point(s), {len(phase2)} release(s)")
         missing = [t for t in phase2 if t.run_id not in records]
@@ -131,8 +130,7 @@ def _run_stages(case, case_ref, fingerprint, points, tol, tests, base, until, pe
             records, st = run_tasks(missing, store, executor, case_ref, progress, "stage 2", records)
             stats.add(st)
         tasks += phase2
-        table = build_table(tasks, records, crit.sensitivity_in, rows)
-    return tasks, records, table, problems, stats
+    return tasks, records, build_table(tasks, records, crit.sensitivity_in, rows), problems, stats
 
 
 def _write_superposition(out: Path, problems, table, tests, method, criterion_in) -> list:
