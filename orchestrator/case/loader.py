@@ -74,6 +74,7 @@ class Case:
     fmu_ejector: Path
     variant_axes: tuple = ()  # the store variant axes its geometry file defines ("span", "canards", ...)
     _aero_cache: dict = field(default_factory=dict, repr=False)
+    _aero_by_fields: dict = field(default_factory=dict, repr=False)  # (configuration, span, canards, wing) -> data
     _geometry_cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -94,12 +95,18 @@ class Case:
         return (self.folder / self.spec.aero.carriage.format(**keys), self.folder / self.spec.aero.freestream.format(**keys))
 
     def aero_data(self, cond: Condition) -> AeroData:
-        carr, free = self.aero_files(cond)
-        key = (carr, free)
-        if key not in self._aero_cache:
-            a = self.spec.aero
-            self._aero_cache[key] = load_aero(carr, free, a.ref_area_m2, a.ref_length_m)
-        return self._aero_cache[key]
+        # looked up by the fields that name the files (every release asks: building the two paths
+        # cost more than the rest of the lookup), loaded once per pair of files
+        named = (cond.configuration, cond.span, cond.canards, cond.wing)
+        data = self._aero_by_fields.get(named)
+        if data is None:
+            carr, free = self.aero_files(cond)
+            key = (carr, free)
+            if key not in self._aero_cache:
+                a = self.spec.aero
+                self._aero_cache[key] = load_aero(carr, free, a.ref_area_m2, a.ref_length_m)
+            data = self._aero_by_fields[named] = self._aero_cache[key]
+        return data
 
     def alpha_A_deg(self, cond: Condition) -> float:
         """Aircraft angle of attack at the condition: given, or trimmed.
@@ -386,8 +393,8 @@ def check_condition_in_data(case: Case, cond: Condition, source: str = "conditio
     flags = flags or {}
     data = case.aero_data(cond)
     lo, hi = data.mach_range
-    tables = f"{Path(data.carriage_source).name}, {Path(data.freestream_source).name}"
     if not lo <= cond.mach <= hi:
+        tables = f"{Path(data.carriage_source).name}, {Path(data.freestream_source).name}"
         if "mach" in flags:
             raise CaseError(f"{flags['mach']} {cond.mach:g}: outside the aerodynamic data [{lo:g}, {hi:g}] ({tables})")
         raise CaseError(f"{case.file}: field '{source}.mach' = {cond.mach} is outside the aerodynamic data [{lo}, {hi}]")

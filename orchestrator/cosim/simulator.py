@@ -202,10 +202,13 @@ class ReleaseSimulator:
         ej_par = apply_overrides(ej_par, ejector_overrides, self.ejector.vr, self.ejector.causality,
                                  self.ejector.path.name)
         clear = self.clearance_model(cond)
+        if aero_data is None:  # the files' paths as the tables carry them (str of case.aero_files)
+            tables = case.aero_data(cond)
+            aero_tables = [tables.carriage_source, tables.freestream_source]
         return ReleaseSetup(
             case_name=case.name, condition=cond, alpha_A_deg=alpha_deg, alpha_A_rad=alpha_A, atmosphere=atm,
             true_airspeed_mps=V, aero=aero if aero_on else None,
-            aero_tables="custom" if aero_data is not None else [str(p) for p in case.aero_files(cond)],
+            aero_tables="custom" if aero_data is not None else aero_tables,
             aero_blend=cond.blend or sp.aero.blend, store_parameters=store_par, ejector_parameters=ej_par,
             ejection_efficiency=eff, rigid_impulse_Ns=self.rigid_wing_impulse(cond.load_factor) if eff else None,
             steps=StepPlan(sim.step_stroke_s * steps_scale, sim.step_free_s * steps_scale, sim.t_end_s),
