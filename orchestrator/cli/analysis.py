@@ -60,7 +60,8 @@ def cmd_tune(args) -> int:
     print(f"{case.name}: flight-test tuning on {res.measured.path.name}, {res.n_residuals} residuals, "
           f"{res.n_simulations} simulations ({res.status})")
     for p, v, s in zip(res.parameters, res.x, res.sigma_x):
-        print(f"  {p.name:24s} {p.start:>12.6g} -> {v:12.6g} +- {s:.3g} (1 sigma)")
+        unit = f" {p.unit}" if p.unit not in ("", "1") else ""  # the FMU's unit; none for a ratio or a coefficient
+        print(f"  {p.name:24s} {p.start:>12.6g} -> {v:12.6g}{unit} +- {s:.3g}{unit} (1 sigma)")
     print(f"  reduced chi-square {res.chi2_reduced:.3f}; tuned parameters {Path(args.out) / 'tuned_params.toml'}, "
           f"report {Path(args.out) / 'report.html'}")
     return 0

@@ -129,8 +129,11 @@ def test_fmu_parameter_tuned_through_the_command_line(spice, tmp_path, monkeypat
     p = s["parameters"][0]
     assert p["name"] == "ejector:force_scale" and p["start"] == 1.0 and p["sigma"] < 0.02
     assert abs(p["value"] - 1.06) < 3 * p["sigma"]
-    err = capsys.readouterr().err
+    captured = capsys.readouterr()
+    err = captured.err
     assert f"tuning: {s['n_simulations']}simulation" in err  # the bar counted every simulation
+    line = next(ln for ln in captured.out.splitlines() if "ejector:force_scale" in ln)
+    assert p["unit"] == "1" and line.endswith(f"+- {p['sigma']:.3g} (1 sigma)")  # a ratio: no unit printed
     assert s["provenance"]["command"].startswith("storesep tune") and s["provenance"]["case_fingerprint"]
     assert s["runs"]["after"]["provenance"]["fmus"]["ejector"]["sha256"] == s["provenance"]["fmus"]["ejector"]["sha256"]
     run = tmp_path / "run"
