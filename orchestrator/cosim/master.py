@@ -191,9 +191,9 @@ def _run_python(P: _Ports, setup: ReleaseSetup, observers, s, loads_at, aero_wir
     impulse_prev = [0.0] * len(piston_wires)
     forces = [0.0] * len(piston_wires)
     zero_ej = (0.0,) * P.n_ej_out
-    e = P.eo.read() if ejector_on else zero_ej
     status, reason, n_steps = "ok", "", 0
     try:
+        e = P.eo.read() if ejector_on else zero_ej  # an FMU error here too is the release's reason, not raised
         while True:
             # 1. aerodynamic loads at t
             L = loads_at(s)

@@ -147,3 +147,22 @@ def test_an_fmu_step_that_fails_fails_both_loops_at_the_same_sample(monkeypatch,
         fast, slow = _both(sim, monkeypatch, case.condition())
     assert fast.summary.status == "failed" and "fmi2DoStep" in fast.summary.reason
     assert _summary(fast) == _summary(slow)
+
+
+def test_an_fmu_error_reading_the_ejector_at_release_is_the_releases_reason_not_raised(monkeypatch):
+    """The Python loop (a time history) reads the ejector's outputs at t = 0 inside its error
+    handling, as every later call: the release fails with the FMU's error as its reason."""
+    from orchestrator.cosim import fmu
+
+    case = load_case(CASE)
+    real = fmu.RealPort.read
+
+    def read(self):
+        if "F_fwd" in self.names:  # the ejector's outputs
+            raise fmu.FMUCallError("EjectorElasticWing.fmu (ejector): fmi2GetReal failed (test)")
+        return real(self)
+
+    with ReleaseSimulator(case) as sim:
+        monkeypatch.setattr(fmu.RealPort, "read", read)
+        res = sim.run(case.condition(), record=True)
+    assert res.summary.status == "failed" and "fmi2GetReal failed (test)" in res.summary.reason
