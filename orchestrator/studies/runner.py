@@ -88,16 +88,19 @@ def run_tasks(tasks: list[Task], store: ResultStore, executor, case_ref: CaseRef
         records[rec["run_id"]] = rec
         stats.executed += 1
         stats.executed_ids.append(rec["run_id"])
-        if rec.get("status") != "ok":
-            failed += 1
-            bar.set_postfix(failed=failed, refresh=False)
+        was = failed
+        failed += rec.get("status") != "ok"
+        done = 1
         if then and follow:
-            new = admit(follow(rec))
-            if new:
-                more.extend(t.payload() for t in new)
+            known, reused = len(unique), stats.reused
+            new = admit(follow(rec))  # counts the stored ones it finds, their failures too
+            more.extend(t.payload() for t in new)
+            if len(unique) > known:  # more releases in this run, some of them already stored
                 bar.total = len(unique)
-                bar.refresh()
-        bar.update(1)
+                done += stats.reused - reused
+        if failed != was:
+            bar.set_postfix(failed=failed, refresh=False)
+        bar.update(done)
 
     payloads = [t.payload() for t in todo]
     if not todo:

@@ -155,3 +155,36 @@ def test_the_campaign_bar_counts_stored_runs_and_failures_on_a_terminal(tmp_path
     assert (stats.total, stats.reused, stats.executed, stats.failed) == (3, 1, 2, 1)
     last = term.getvalue().replace("\r", "\n").strip().splitlines()[-1]
     assert last.startswith("envelope: 100%") and "3/3" in last and "failed=1" in last
+
+
+def test_the_bar_counts_stored_releases_a_finished_one_makes_possible(tmp_path, monkeypatch):
+    """run_tasks' follow: when a release that just ran makes others possible and some of those are
+    stored already (a resumed campaign whose stage 2 was run), the bar's total grows by all of
+    them, the stored ones count as done and their failures in failed=."""
+    from orchestrator.studies.runner import run_tasks
+    from orchestrator.studies.store import ResultStore
+    from orchestrator.studies.tasks import Task
+
+    class Executor:
+        def map_unordered(self, case_ref, payloads, more=None):
+            pending = list(payloads)
+            while pending or more:
+                pending += list(more)
+                more.clear()
+                p = pending.pop(0)
+                yield {**p, "status": "ok", "reason": "", "summary": None}
+
+    def task(label):
+        return Task(label.encode().hex().ljust(64, "0"), "envelope", label, "p", {})
+
+    store = ResultStore(tmp_path)
+    store.save({**task("s1").payload(), "status": "ok", "reason": "", "summary": None})
+    store.save({**task("s2").payload(), "status": "failed", "reason": "x", "summary": None})
+    then = {"a": ["s1", "s2", "n"]}
+    term = _Terminal()
+    monkeypatch.setattr("sys.stderr", term)
+    records, stats = run_tasks([task("a"), task("b")], store, Executor(), None, True, "stages",
+                               follow=lambda rec: [task(n) for n in then.get(rec["label"], [])])
+    assert (stats.total, stats.reused, stats.executed, stats.failed) == (5, 2, 3, 1)
+    last = term.getvalue().replace("\r", "\n").strip().splitlines()[-1]
+    assert last.startswith("stages: 100%") and "5/5" in last and "failed=1" in last, last
