@@ -6,8 +6,11 @@ it imported for the workers (numpy, scipy, FCL, pydantic...) one by one: about 0
 during which it still holds the standard streams it inherited, so a caller reading the command's
 output through a pipe (a script, CI, the benchmarks) waits for it.  The server has nothing to
 write or close (each worker is its own process and ends on its own), so at its exit it flushes
-the standard streams and ends at once.  Imported anywhere else this would skip that process's
-other exit handlers: do not.
+the standard streams and ends at once.
+
+Only the server's own import counts: the handler is registered when the import runs inside
+``multiprocessing.forkserver.main`` (the server's preload), so an import from anywhere else (a
+documentation tool, ``pytest --doctest-modules``) leaves that process's exit alone.
 """
 
 from __future__ import annotations
@@ -15,6 +18,18 @@ from __future__ import annotations
 import atexit
 import os
 import sys
+from multiprocessing import forkserver
+
+
+def imported_by_fork_server() -> bool:
+    """Whether this import runs inside the fork server's main loop (its preload)."""
+    main = forkserver.main.__code__
+    frame = sys._getframe(1)
+    while frame is not None:
+        if frame.f_code is main:
+            return True
+        frame = frame.f_back
+    return False
 
 
 def _exit_now() -> None:
@@ -26,4 +41,5 @@ def _exit_now() -> None:
     os._exit(0)
 
 
-atexit.register(_exit_now)  # the last registered runs first
+if imported_by_fork_server():
+    atexit.register(_exit_now)  # the last registered runs first

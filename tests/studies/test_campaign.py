@@ -344,11 +344,11 @@ def test_the_start_method_is_chosen_or_refused_by_name(monkeypatch):
     assert default_start_method() == "forkserver"  # on Linux
 
 
-def test_the_fork_server_alone_imports_its_quick_exit_and_it_flushes_then_ends_at_once(tmp_path):
-    """The fork server's preload ends with forkserver_exit (its exit skips the teardown, which would
-    keep a caller's pipes open ~0.07 s after the command); Dask workers import FORKSERVER_PRELOAD,
-    which does not hold it.  Imported, it ends the process at exit with code 0, after flushing the
-    output, before the exit handlers registered earlier."""
+def test_the_fork_server_alone_takes_the_quick_exit(tmp_path):
+    """The fork server's preload ends with forkserver_exit: at the server's exit it flushes and
+    ends at once, before the exit handlers registered earlier (its teardown kept a caller's pipes
+    open ~0.1 s after the command).  Dask workers import FORKSERVER_PRELOAD, which does not hold
+    it; imported anywhere but in the server's preload it leaves the process's exit alone."""
     import multiprocessing.forkserver as mpf
 
     from orchestrator.studies import forkserver as fs
@@ -356,13 +356,25 @@ def test_the_fork_server_alone_imports_its_quick_exit_and_it_flushes_then_ends_a
     fs.context("forkserver")
     assert mpf._forkserver._preload_modules[-1] == fs.FORKSERVER_EXIT
     assert fs.FORKSERVER_EXIT not in fs.FORKSERVER_PRELOAD
-    marker = tmp_path / "earlier_handler_ran"
-    code = (f"import atexit, pathlib, sys; atexit.register(pathlib.Path({str(marker)!r}).touch); "
-            f"import {fs.FORKSERVER_EXIT}; sys.stdout.write('written, not yet flushed'); raise SystemExit(5)")
-    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60,
-                          env={**os.environ, "PYTHONPATH": str(ROOT)})
-    assert (proc.returncode, proc.stdout) == (0, "written, not yet flushed"), proc.stderr
-    assert not marker.exists()
+    (tmp_path / "mark_at_exit.py").write_text(
+        "import atexit, os, pathlib\natexit.register(pathlib.Path(os.environ['MARK']).touch)\n")
+    env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{tmp_path}"}
+    server = ("import multiprocessing as mp, os\n"
+              "if __name__ == '__main__':\n"
+              "    ctx = mp.get_context('forkserver')\n"
+              f"    ctx.set_forkserver_preload(['mark_at_exit', {fs.FORKSERVER_EXIT!r}])\n"
+              "    p = ctx.Process(target=os.getpid)\n"
+              "    p.start()\n"
+              "    p.join()\n")
+    for quick in (True, False):  # the server's preload with it, then a plain import of it
+        mark = tmp_path / f"handler_ran_{quick}"
+        code = server if quick else (f"import mark_at_exit, {fs.FORKSERVER_EXIT}, sys; sys.stdout.write('out'); "
+                                     f"raise SystemExit(5)")
+        proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
+                              timeout=120, env={**env, "MARK": str(mark)})  # returns once the server is gone too
+        assert proc.returncode == (0 if quick else 5), proc.stderr
+        assert mark.exists() is not quick  # the server skipped the earlier handler; a plain process did not
+        assert quick or proc.stdout == "out"
 
 
 def _release_path_imported():
