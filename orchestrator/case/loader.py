@@ -74,7 +74,7 @@ class Case:
     fmu_ejector: Path
     variant_axes: tuple = ()  # the store variant axes its geometry file defines ("span", "canards", ...)
     _aero_cache: dict = field(default_factory=dict, repr=False)
-    _aero_by_fields: dict = field(default_factory=dict, repr=False)  # (configuration, span, canards, wing) -> data
+    _aero_by_fields: dict = field(default_factory=dict, repr=False)  # what names the files -> data (aero_data)
     _geometry_cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -95,15 +95,16 @@ class Case:
         return (self.folder / self.spec.aero.carriage.format(**keys), self.folder / self.spec.aero.freestream.format(**keys))
 
     def aero_data(self, cond: Condition) -> AeroData:
-        # looked up by the fields that name the files (every release asks: building the two paths
-        # cost more than the rest of the lookup), loaded once per pair of files
-        named = (cond.configuration, cond.span, cond.canards, cond.wing)
+        # looked up by what names the files, the folder, the patterns and the condition's fields
+        # (every release asks: building the two paths cost more than the rest of the lookup; a
+        # copy of the case, dataclasses.replace, shares the dict), loaded once per pair of files
+        a = self.spec.aero
+        named = (str(self.folder), a.carriage, a.freestream, cond.configuration, cond.span, cond.canards, cond.wing)
         data = self._aero_by_fields.get(named)
         if data is None:
             carr, free = self.aero_files(cond)
             key = (carr, free)
             if key not in self._aero_cache:
-                a = self.spec.aero
                 self._aero_cache[key] = load_aero(carr, free, a.ref_area_m2, a.ref_length_m)
             data = self._aero_by_fields[named] = self._aero_cache[key]
         return data

@@ -115,3 +115,21 @@ def test_invalid_toml_is_reported(spice_copy):
     (spice_copy / "case.toml").write_text("[case\nname = 1\n")
     with pytest.raises(CaseError, match="not valid TOML"):
         load_case(spice_copy)
+
+
+def test_the_aero_tables_follow_the_files_the_condition_and_the_case_name():
+    """Case.aero_data is looked up by what names its files: another configuration gets its own
+    tables, and a copy of the case (dataclasses.replace shares its caches) whose pattern names
+    other files gets those, not the original's."""
+    import dataclasses
+
+    case = load_case(CASES / "f16_spice")
+    tank, clean = case.condition(configuration="tank"), case.condition(configuration="clean")
+    assert case.aero_data(tank) is case.aero_data(tank)  # loaded once
+    assert [case.aero_data(c).carriage_source for c in (tank, clean)] == [str(case.aero_files(c)[0])
+                                                                         for c in (tank, clean)]
+    aero = case.spec.aero.model_copy(update={"carriage": "aero/carriage_clean_S0_H2.csv"})
+    other = dataclasses.replace(case, spec=case.spec.model_copy(update={"aero": aero}))
+    assert other._aero_by_fields is case._aero_by_fields  # shared, yet:
+    assert other.aero_data(tank).carriage_source == str(CASES / "f16_spice" / "aero" / "carriage_clean_S0_H2.csv")
+    assert case.aero_data(tank).carriage_source == str(case.aero_files(tank)[0])  # the original keeps its own
