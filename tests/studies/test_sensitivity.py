@@ -293,3 +293,50 @@ def test_a_groups_own_rows_give_its_problematic_points_as_the_whole_table_does()
     failed = [{**r, "status": "failed", "d_min_in": float("nan")} if r["configuration"] == "tank" and
               r["stage"] == "stage1" else r for r in rows]
     assert [p["configuration"] for p in problematic_points(failed)] == ["clean"]
+
+
+@pytest.mark.parametrize("per_group", [1, 2])
+def test_stage_two_feed_gives_each_groups_stage_2_at_its_last_record_the_same_as_the_whole_table(case, per_group):
+    """StageTwoFeed, fed the envelope and stage-1 records in a shuffled order (as they come back
+    from workers), returns a configuration and span's stage-2 tasks at that group's last record
+    and nothing before; over all groups exactly the stage 2 of the whole table's problematic
+    points (the same run ids, baselines and points), with a failed run and ties among them."""
+    import random
+
+    from orchestrator.studies.sensitivity import StageTwoFeed
+    from orchestrator.studies.table import table_rows
+    from orchestrator.studies.tasks import case_fingerprint
+    from orchestrator.studies.tolerances import case_tolerances_path
+
+    fp = case_fingerprint(case)
+    pts = envelope_points(case, {"mach": [0.9, 0.95], "altitude_ft": [8000.0, 25000.0], "spans": ["S0", "S1"]})
+    tol = read_aero_tolerances(case_tolerances_path(case))
+    phase1 = envelope_tasks(case, fp, pts) + stage1_tasks(case, fp, pts, tol)
+    rng = random.Random(7)
+    made = {}
+    for n, t in enumerate(phase1):
+        d = round(rng.uniform(0.5, 6.0), 1)  # one decimal: ties between combinations and points
+        failed = n % 17 == 5
+        made[t.run_id] = {"run_id": t.run_id, "status": "failed" if failed else "ok", "reason": "x" if failed else "",
+                          "summary": None if failed else {"d_min_in": d, "closest_part": "wing", "verdict": "pass"}}
+    records: dict = {}
+    tests = inertial_tests()
+    feed = StageTwoFeed(case, fp, phase1, pts, records, per_group, tests)
+    order = list(phase1)
+    rng.shuffle(order)
+    group = {p.id: (p.configuration, p.span) for p in pts}
+    last = {}
+    for t in order:
+        last[group[t.point]] = t.run_id
+    fed = []
+    for t in order:
+        records[t.run_id] = made[t.run_id]  # run_tasks stores it before it follows it
+        got = feed(made[t.run_id])
+        assert bool(got) == (t.run_id in last.values()), t.point
+        fed += got
+    whole = problematic_points(table_rows(phase1, records), per_group)
+    assert len(whole) == 4 * per_group
+    expect = stage2_tasks(case, fp, whole, {t.run_id: t for t in phase1}, tests)
+    assert sorted(t.run_id for t in fed) == sorted(t.run_id for t in expect)
+    assert {(t.run_id, t.point, t.meta["baseline_run_id"]) for t in fed} == \
+        {(t.run_id, t.point, t.meta["baseline_run_id"]) for t in expect}
