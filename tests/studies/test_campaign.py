@@ -381,9 +381,13 @@ def _release_path_imported():
     return "orchestrator.cosim.simulator" in sys.modules
 
 
+def _profiler_callbacks(dask_worker):
+    return sorted(n for n in dask_worker.periodic_callbacks if n.startswith("profile"))
+
+
 def test_dask_cluster_gives_the_bit_identical_table(small_case, reference, tmp_path):
-    """With the workers' preload (studies/dask_preload.py: the release path imported at their start;
-    tests/studies/test_probabilistic_studies.py runs a cluster without it)."""
+    """With the workers' preload (studies/dask_preload.py: the release path imported at their start,
+    Dask's profiler off; tests/studies/test_probabilistic_studies.py runs a cluster without it)."""
     from distributed import Client, LocalCluster
 
     env = {"PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
@@ -391,6 +395,7 @@ def test_dask_cluster_gives_the_bit_identical_table(small_case, reference, tmp_p
                       env=env, preload=["orchestrator.studies.dask_preload"]) as cluster:
         with Client(cluster) as client:
             assert set(client.run(_release_path_imported).values()) == {True}  # before any task
+            assert list(client.run(_profiler_callbacks).values()) == [[], []]  # the profiler off
         # as from the command line: --scheduler ADDRESS (run_campaign makes the executor)
         res = run_campaign(small_case, tmp_path / "dask", scheduler=cluster.scheduler_address, envelope=ENVELOPE,
                            simulation=SIMULATION, progress=False, histories=0)
