@@ -494,9 +494,13 @@ class DaskExecutor:
 
         by_key: dict = {}
         futures: list = []
+        waiting = [0]  # releases submitted whose records are not handed back yet
 
         def submit(batch: list) -> list:
-            size = self.chunk_size(len(batch))
+            # chunks sized by all the releases waiting, not by this batch alone: a group's stage 2
+            # arriving mid-campaign goes in a few large tasks, the last ones in small ones
+            size = self.chunk_size(waiting[0] + len(batch))
+            waiting[0] += len(batch)
             new = []
             for i in range(0, len(batch), size):
                 chunk = batch[i:i + size]
@@ -517,6 +521,7 @@ class DaskExecutor:
                 except Exception as exc:  # KilledWorker after Dask's own retries, lost data...
                     recs = [failed_record(t, f"{type(exc).__name__}: {exc}", retry=True) for t in chunk]
                 fut.release()
+                waiting[0] -= len(chunk)
                 yield from recs
                 if more:  # tasks the caller added meanwhile (studies/runner.py's follow)
                     batch = list(more)
