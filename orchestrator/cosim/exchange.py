@@ -156,6 +156,15 @@ class Exchange:
         self._call = lib.exchange_step
         self._y = outputs.values
 
+    def detach(self) -> None:
+        """What one release attached, gone (a kept exchange starting the next release is then a new
+        one): no record, no loads in C, no status."""
+        self.record, self._rec_n = None, 0
+        self._aero = self._loads = None
+        if self.compiled:
+            x = self._x
+            x.rec, x.rec_cap, x.rec_n, x.aero, x.status = None, 0, 0, None, 0
+
     def start_record(self, rows: int):
         """Keep the outputs of every step from now on, in the rows of ``self.record`` (rows x
         outputs, float64), the current outputs first; the compiled step copies them in C."""

@@ -234,6 +234,7 @@ class FMUInstance:
         self.initialized = False
         self.fmi_status = 0  # the worst status returned since the last reset: FMI2_ERROR, FMI2_FATAL
         self.input_derivatives_refused: str | None = None  # the master's answer (cosim/master.py), once
+        self._release_ports: dict = {}  # (input names, output names) -> (ports, exchange): release_ports
         _OPEN.add(self)
         # some FMUs (pythonfmu's) honour only fmi2SetDebugLogging; categories: all
         self._fn["fmi2SetDebugLogging"](self._comp, 1, 0, None)
@@ -298,6 +299,25 @@ class FMUInstance:
         if missing:
             raise FMUContractError(f"{self.path} (role '{self.role}'): no Real variable(s) {missing}")
         return RealPort(self, names)
+
+    def release_ports(self, inputs: list[str] | None, outputs: list[str]) -> tuple:
+        """(input port, output port, their exchange) for one release: built once per pair of name
+        lists and kept on the instance (their ctypes arrays and the exchange's bound calls cost
+        more than the rest of a release's set-up), then returned as new ones would be: every value
+        and derivative 0 and the exchange's record and loads detached (Exchange.detach)."""
+        key = (None if inputs is None else tuple(inputs), tuple(outputs))
+        got = self._release_ports.get(key)
+        if got is None:
+            i = None if inputs is None else self.port(list(inputs))
+            o = self.port(list(outputs))
+            got = self._release_ports[key] = (i, o, self.exchange(i, o))
+        i, o, x = got
+        for port in (i, o):
+            if port is not None:
+                ctypes.memset(port.values, 0, ctypes.sizeof(port.values))
+                ctypes.memset(port.derivs, 0, ctypes.sizeof(port.derivs))
+        x.detach()
+        return got
 
     def exchange(self, inputs: RealPort | None, outputs: RealPort):
         """A one-call step of this instance: inputs (and derivatives) in, step, outputs out

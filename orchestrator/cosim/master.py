@@ -32,6 +32,7 @@ in its notes.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from dataclasses import dataclass, field
@@ -75,7 +76,8 @@ class _Wiring:
     aero: tuple  # per aerodynamic input of the store: (store input index, loads index)
 
 
-def _wire(ejector_outputs: list[str]) -> _Wiring:
+@functools.lru_cache(maxsize=8)
+def _wire(ejector_outputs: tuple) -> _Wiring:
     ej_in, pistons, aero = [], [], []
     for c in CONNECTIONS:
         if c.target_fmu == "ejector" and c.transfer == VALUE_WITH_DERIVATIVE:
@@ -141,13 +143,14 @@ def _open(S, E, setup: ReleaseSetup, notes: list) -> _Ports:
     S.setup(setup.store_parameters)
     E.setup(setup.ejector_parameters)
     ej_names = ejector_output_names(E)
-    si, ei = S.port(list(STORE_INPUTS)), E.port(list(EJECTOR_INPUTS))
-    so, eo = S.port(list(STORE_OUTPUTS)), E.port(ej_names)
-    return _Ports(so=so, si=si, ei=ei, eo=eo, wiring=_wire(ej_names), has_w=len(ej_names) > len(EJECTOR_OUTPUTS),
-                  i_F_fwd=ej_names.index("F_fwd"), i_F_aft=ej_names.index("F_aft"),
+    si, so, store_exchange = S.release_ports(STORE_INPUTS, STORE_OUTPUTS)  # kept per instance, as new
+    ei, eo, ejector_exchange = E.release_ports(EJECTOR_INPUTS, ej_names)
+    return _Ports(so=so, si=si, ei=ei, eo=eo, wiring=_wire(tuple(ej_names)),
+                  has_w=len(ej_names) > len(EJECTOR_OUTPUTS), i_F_fwd=ej_names.index("F_fwd"),
+                  i_F_aft=ej_names.index("F_aft"),
                   st_interp=takes_input_derivatives(S, si, setup.store_parameters, notes),
                   ej_interp=takes_input_derivatives(E, ei, setup.ejector_parameters, notes), n_ej_out=len(ej_names),
-                  store_exchange=S.exchange(si, so), ejector_exchange=E.exchange(ei, eo))
+                  store_exchange=store_exchange, ejector_exchange=ejector_exchange)
 
 
 def run_master(store, ejector, setup: ReleaseSetup, observers) -> MasterOutcome:

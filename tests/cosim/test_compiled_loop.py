@@ -166,3 +166,25 @@ def test_an_fmu_error_reading_the_ejector_at_release_is_the_releases_reason_not_
         monkeypatch.setattr(fmu.RealPort, "read", read)
         res = sim.run(case.condition(), record=True)
     assert res.summary.status == "failed" and "fmi2GetReal failed (test)" in res.summary.reason
+
+
+def test_a_release_does_not_depend_on_the_one_before_it(monkeypatch):
+    """The ports and exchanges an FMU instance keeps from release to release (FMUInstance.
+    release_ports) start every release as new ones: the same release, after others with the
+    aerodynamics on, a time history, a failure and another condition, gives the bits it gives in
+    a fresh simulator, with the aerodynamics or the ejector off and on either loop."""
+    case = load_case(CASE)
+    nominal = case.condition()
+    loaded = case.condition(aero_deltas={"Cn": 0.25, "Cm": -0.25}, load_factor=2.0, configuration="clean")
+    cases = [dict(aero_on=False), dict(ejector_on=False), dict()]
+    for python_loop in (False, True):
+        if python_loop:
+            monkeypatch.setattr(master, "_compiled_loop", lambda *a, **k: None)
+        for kw in cases:
+            with ReleaseSimulator(case) as fresh:
+                first = _summary(fresh.run(nominal, record=False, **kw))
+            with ReleaseSimulator(case) as used:
+                used.run(loaded, record=True)
+                used.run(loaded, record=False, steps_scale=0.5)
+                used.run(case.condition(mach=0.95, altitude_ft=40000.0), record=False, aero_on=False)
+                assert _summary(used.run(nominal, record=False, **kw)) == first, (python_loop, kw)
