@@ -235,6 +235,7 @@ class FMUInstance:
         self.fmi_status = 0  # the worst status returned since the last reset: FMI2_ERROR, FMI2_FATAL
         self.input_derivatives_refused: str | None = None  # the master's answer (cosim/master.py), once
         self._release_ports: dict = {}  # (input names, output names) -> (ports, exchange): release_ports
+        self._setup_ports: dict = {}  # parameter names -> the port setup() writes them with
         _OPEN.add(self)
         # some FMUs (pythonfmu's) honour only fmi2SetDebugLogging; categories: all
         self._fn["fmi2SetDebugLogging"](self._comp, 1, 0, None)
@@ -334,8 +335,10 @@ class FMUInstance:
             raise FMUContractError(f"{self.path} (role '{self.role}'): unknown variable(s) {unknown}")
         self._check("fmi2SetupExperiment", self._fn["fmi2SetupExperiment"](self._comp, 0, 0.0, t0, 0, 0.0))
         if values:
-            names = list(values)
-            port = RealPort(self, names)
+            names = tuple(values)
+            port = self._setup_ports.get(names)  # every value is written below: a kept port is as new
+            if port is None:
+                port = self._setup_ports[names] = RealPort(self, list(names))
             for i, n in enumerate(names):
                 port.values[i] = float(values[n])
             port.set()
