@@ -11,6 +11,7 @@ calls are made from Python.  Errors are the instance's (FMUCallError with the FM
 from __future__ import annotations
 
 import ctypes
+import weakref
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -135,7 +136,9 @@ class Exchange:
     """A bound (instance, input port, output port); see the module docstring."""
 
     def __init__(self, inst, inputs, outputs, compiled: bool = True):
-        self.inst, self.inputs, self.outputs = inst, inputs, outputs
+        # the instance weakly: it keeps its exchanges (FMUInstance.release_ports), and a dropped
+        # instance must close at once, not at a later garbage collection (cosim/fmu.py)
+        self.inst, self.inputs, self.outputs = weakref.proxy(inst), inputs, outputs
         self.record: "np.ndarray | None" = None  # see start_record
         self._rec_n = 0
         lib = _library() if compiled else None

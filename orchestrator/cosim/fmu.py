@@ -70,7 +70,7 @@ class RealPort:
         self.n = len(names)
         self.vr = (ctypes.c_uint * self.n)(*[inst.vr[n] for n in names])
         self.values = (ctypes.c_double * self.n)()
-        self._inst = inst
+        self._inst = weakref.proxy(inst)  # for its errors; the instance keeps its ports (release_ports), not back
         self._get = inst._fn["fmi2GetReal"]
         self._set = inst._fn["fmi2SetReal"]
         self._setder = inst._fn["fmi2SetRealInputDerivatives"]
@@ -217,6 +217,8 @@ class FMUInstance:
         self.causality = {v.name: v.causality for v in self.md.modelVariables}
         self._log = FMULog()
         self.slave = None
+        self._release_ports: dict = {}  # (input names, output names) -> (ports, exchange): release_ports
+        self._setup_ports: dict = {}  # parameter names -> the port setup() writes them with
         _remove_stale_extractions()
         self._tmp = tempfile.mkdtemp(prefix=f"{EXTRACT_PREFIX}{role}_{os.getpid()}_")
         try:
@@ -234,8 +236,6 @@ class FMUInstance:
         self.initialized = False
         self.fmi_status = 0  # the worst status returned since the last reset: FMI2_ERROR, FMI2_FATAL
         self.input_derivatives_refused: str | None = None  # the master's answer (cosim/master.py), once
-        self._release_ports: dict = {}  # (input names, output names) -> (ports, exchange): release_ports
-        self._setup_ports: dict = {}  # parameter names -> the port setup() writes them with
         _OPEN.add(self)
         # some FMUs (pythonfmu's) honour only fmi2SetDebugLogging; categories: all
         self._fn["fmi2SetDebugLogging"](self._comp, 1, 0, None)
@@ -380,6 +380,8 @@ class FMUInstance:
         if getattr(self, "slave", None) is None:
             return
         _OPEN.discard(self)
+        self._release_ports.clear()
+        self._setup_ports.clear()
         if self.fmi_status >= FMI2_FATAL:
             # FMI 2.0: no function may be called after fmi2Fatal, not even fmi2FreeInstance
             # (pythonfmu has already dropped its Python objects): the instance is left

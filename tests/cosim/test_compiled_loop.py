@@ -188,3 +188,33 @@ def test_a_release_does_not_depend_on_the_one_before_it(monkeypatch):
                 used.run(loaded, record=False, steps_scale=0.5)
                 used.run(case.condition(mach=0.95, altitude_ft=40000.0), record=False, aero_on=False)
                 assert _summary(used.run(nominal, record=False, **kw)) == first, (python_loop, kw)
+
+
+def test_a_simulator_dropped_without_close_closes_its_fmus_at_once():
+    """The ports and exchanges an instance keeps refer to it weakly: with the garbage collector
+    off, dropping a simulator that ran releases (both loops) frees its FMU instances and removes
+    their extraction folders at once, as before they were kept."""
+    import gc
+    import weakref
+    from pathlib import Path
+
+    from orchestrator.cosim import fmu
+
+    case = load_case(CASE)
+    with ReleaseSimulator(case) as warm:  # the wing calibration (scipy's brentq: cycles of its own) done
+        warm.run(case.condition(), record=False)
+    gc.collect()
+    before = set(fmu._OPEN)
+    gc.disable()
+    try:
+        sim = ReleaseSimulator(case)
+        sim.run(case.condition(), record=False)
+        sim.run(case.condition(), record=True)
+        mine = [weakref.ref(i) for i in set(fmu._OPEN) - before]
+        folders = [Path(r()._tmp) for r in mine]
+        assert len(mine) == 2 and all(f.is_dir() for f in folders)
+        del sim
+        assert [r() for r in mine] == [None, None] and not any(f.exists() for f in folders)
+        assert set(fmu._OPEN) - before == set()
+    finally:
+        gc.enable()
