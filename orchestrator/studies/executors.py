@@ -513,6 +513,7 @@ class DaskExecutor:
 
         done = as_completed(submit(list(tasks)))
         self.salvaged = []
+        ready: deque = deque()  # records of a finished chunk not handed back yet (its future released)
         try:
             for fut in done:
                 chunk = by_key[fut.key]
@@ -520,19 +521,25 @@ class DaskExecutor:
                     recs = fut.result()
                 except Exception as exc:  # KilledWorker after Dask's own retries, lost data...
                     recs = [failed_record(t, f"{type(exc).__name__}: {exc}", retry=True) for t in chunk]
+                ready.extend(recs)  # before the release: a released future is "cancelled" to Dask
                 fut.release()
                 waiting[0] -= len(chunk)
-                yield from recs
+                while ready:
+                    yield ready.popleft()
                 if more:  # tasks the caller added meanwhile (studies/runner.py's follow)
                     batch = list(more)
                     more.clear()
                     for f in submit(batch):
                         done.add(f)
         except BaseException:
+            # the consumer stopped (Ctrl-C, a store error): what finished is kept in .salvaged,
+            # the rest of a chunk handed back in part included
+            self.salvaged = list(ready)
+            seen = {r.get("run_id") for r in self.salvaged}
             for f in futures:
                 if f.status == "finished":
                     try:
-                        self.salvaged.extend(f.result(timeout=1))
+                        self.salvaged += [r for r in f.result(timeout=1) if r.get("run_id") not in seen]
                     except Exception:
                         pass
             self.client.cancel([f for f in futures if not f.done()])

@@ -407,6 +407,29 @@ def test_dask_cluster_gives_the_bit_identical_table(small_case, reference, tmp_p
     _assert_same_table(tmp_path / "dask", reference)
 
 
+def test_dask_closing_the_stream_mid_chunk_hands_back_the_rest_of_that_chunk(small_case, reference):
+    """On Dask too, a consumer that stops after the first record of a chunk (Ctrl-C, a store
+    error) finds the chunk's other records in ``salvaged``: its future is released before its
+    records are handed back, and Dask calls a released future cancelled."""
+    from distributed import Client, LocalCluster
+
+    from orchestrator.studies.executors import DaskExecutor
+
+    tasks = [t.payload() for t in reference.tasks[:8]]
+    ref = CaseRef.make(small_case, SIMULATION, None, None)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        ex = DaskExecutor(client)
+        assert ex.chunk_size(len(tasks)) == 2
+        gen = ex.map_unordered(ref, tasks)
+        first = next(gen)
+        gen.close()
+        ids = [r["run_id"] for r in [first] + ex.salvaged]
+    i = [t["run_id"] for t in tasks].index(first["run_id"])
+    assert tasks[i ^ 1]["run_id"] in ids[1:]  # the other release of the first record's chunk
+    assert len(ids) == len(set(ids)) and set(ids) <= {t["run_id"] for t in tasks}
+
+
 # -- a worker that dies ------------------------------------------------------------------------------------
 
 def _crashy(case_ref, task):
