@@ -47,84 +47,88 @@ def run_tasks(tasks: list[Task], store: ResultStore, executor, case_ref: CaseRef
     once its stage 1 is in); they join the same run, behind the tasks waiting (the executor gets
     them while it works: no stage waits for the slowest release of the one before).
     """
-    t0 = time.perf_counter()
-    records = {} if records is None else records
-    unique: dict = {}
-    todo: list = []
-    failed = 0
-    stats = RunStats()
-
-    def admit(new) -> list:
-        """The new tasks to run: those neither known yet nor stored; stored ones are taken."""
-        nonlocal failed
-        run, found = [], []
-        for t in new:
-            if t.run_id in unique:
-                continue
-            unique[t.run_id] = t
-            rec = records.get(t.run_id) or store.load(t.run_id)
-            if rec is not None and rec.get("retry"):
-                rec = None  # an infrastructure failure: try again
-            if rec is None:
-                run.append(t)
-                continue
-            records[t.run_id] = rec
-            stats.reused += 1
-            failed += rec.get("status") != "ok"
-            found.append(rec)
-        for rec in found:  # what a stored record makes possible is admitted the same way
-            run += admit(follow(rec)) if follow else []
-        return run
-
-    todo = admit(tasks)
-    logger.debug(f"{desc}: {len(unique)} release(s), {stats.reused} from the store, {len(todo)} to run")
-    bar = progress_bar(total=len(unique), initial=stats.reused, desc=desc, unit="run", enabled=progress)
-    bar.set_postfix(failed=failed, refresh=False)
-    more: deque = deque()  # tasks admitted while the executor runs
-
-    def take(rec, then: bool = True):
-        nonlocal failed
-        store.save(rec)
-        records[rec["run_id"]] = rec
-        stats.executed += 1
-        stats.executed_ids.append(rec["run_id"])
-        was = failed
-        failed += rec.get("status") != "ok"
-        done = 1
-        if then and follow:
-            known, reused = len(unique), stats.reused
-            new = admit(follow(rec))  # counts the stored ones it finds, their failures too
-            more.extend(t.payload() for t in new)
-            if len(unique) > known:  # more releases in this run, some of them already stored
-                bar.total = len(unique)
-                done += stats.reused - reused
-        if failed != was:
-            bar.set_postfix(failed=failed, refresh=False)
-        bar.update(done)
-
+    run = _Run(store, {} if records is None else records, follow)
+    todo = run.admit(tasks)
+    logger.debug(f"{desc}: {len(run.unique)} release(s), {run.stats.reused} from the store, {len(todo)} to run")
+    run.bar = progress_bar(total=len(run.unique), initial=run.stats.reused, desc=desc, unit="run",
+                           enabled=progress)
+    run.bar.set_postfix(failed=run.failed, refresh=False)
     payloads = [t.payload() for t in todo]
     if not todo:
         gen = iter(())
     elif follow:
-        gen = executor.map_unordered(case_ref, payloads, more)
+        gen = executor.map_unordered(case_ref, payloads, run.more)
     else:
         gen = executor.map_unordered(case_ref, payloads)
     try:
         for rec in gen:
-            take(rec)
+            run.take(rec)
     except BaseException:
         if hasattr(gen, "close"):
             gen.close()  # the executor stops its workers and keeps what finished in .salvaged
         try:
             for rec in getattr(executor, "salvaged", None) or []:
-                if rec.get("run_id") in unique and rec["run_id"] not in records:
-                    take(rec, then=False)
+                if rec.get("run_id") in run.unique and rec["run_id"] not in run.records:
+                    run.take(rec, then=False)
         except Exception as exc:  # the store failing again (a full disk): the first error is the one to show
             logger.debug(f"finished releases not stored after the error: {type(exc).__name__}: {exc}")
-        bar.close()
+        run.bar.close()
         raise
-    bar.close()
-    stats.total = len(unique)
-    stats.failed = failed
-    stats.wall_s = time.perf_counter() - t0
-    return records, stats
+    run.bar.close()
+    run.stats.total, run.stats.failed = len(run.unique), run.failed
+    run.stats.wall_s = time.perf_counter() - run.t0
+    return run.records, run.stats
+
+
+class _Run:
+    """One run_tasks call's bookkeeping: the tasks known, the records, the counts and the bar."""
+
+    def __init__(self, store: ResultStore, records: dict, follow):
+        self.t0 = time.perf_counter()
+        self.store, self.records, self.follow = store, records, follow
+        self.unique: dict = {}  # run id -> task, every task of the run
+        self.stats = RunStats()
+        self.failed = 0
+        self.more: deque = deque()  # payloads admitted while the executor runs
+        self.bar = None
+
+    def admit(self, new) -> list:
+        """The new tasks to run: those neither known yet nor stored; a stored one is taken as
+        done (counted, its failure too) and followed in turn."""
+        run, found = [], []
+        for t in new:
+            if t.run_id in self.unique:
+                continue
+            self.unique[t.run_id] = t
+            rec = self.records.get(t.run_id) or self.store.load(t.run_id)
+            if rec is not None and rec.get("retry"):
+                rec = None  # an infrastructure failure: try again
+            if rec is None:
+                run.append(t)
+                continue
+            self.records[t.run_id] = rec
+            self.stats.reused += 1
+            self.failed += rec.get("status") != "ok"
+            found.append(rec)
+        for rec in found:  # what a stored record makes possible is admitted the same way
+            run += self.admit(self.follow(rec)) if self.follow else []
+        return run
+
+    def take(self, rec: dict, then: bool = True) -> None:
+        """A record that arrived: stored, counted, followed (``then``), shown."""
+        self.store.save(rec)
+        self.records[rec["run_id"]] = rec
+        self.stats.executed += 1
+        self.stats.executed_ids.append(rec["run_id"])
+        was = self.failed
+        self.failed += rec.get("status") != "ok"
+        done = 1
+        if then and self.follow:
+            known, reused = len(self.unique), self.stats.reused
+            self.more.extend(t.payload() for t in self.admit(self.follow(rec)))
+            if len(self.unique) > known:  # more releases in this run, some of them already stored
+                self.bar.total = len(self.unique)
+                done += self.stats.reused - reused
+        if self.failed != was:
+            self.bar.set_postfix(failed=self.failed, refresh=False)
+        self.bar.update(done)
