@@ -65,7 +65,7 @@ class ManyPoses:
         # every piece's vertices packed in one array per side, for the kernel's GJK (gjk.c)
         self._k_store_graph = _hull_graphs(store_pieces)
         self._k_air_graph = _hull_graphs(air_pieces)
-        self._k_graph_addr = [a.ctypes.data for a in self._k_store_graph + self._k_air_graph]
+        self._k_graph_addr = [kernel.addr(a) for a in self._k_store_graph + self._k_air_graph]
 
     def part_screen(self, j: int, lb: np.ndarray, screened: np.ndarray, limit: float, inclusive: bool,
                     Rs: np.ndarray, rs: np.ndarray) -> int | None:
@@ -78,8 +78,8 @@ class ManyPoses:
         if lib is None:
             return None
         n, npj = lb.shape
-        return lib.part_screen(n, npj, lb.ctypes.data, screened.ctypes.data, float(limit), int(inclusive),
-                               Rs.ctypes.data, rs.ctypes.data, self._segments[j][0], self._ns, *self._k_graph_addr)
+        return lib.part_screen(n, npj, kernel.addr(lb), kernel.addr(screened), float(limit), int(inclusive),
+                               kernel.addr(Rs), kernel.addr(rs), self._segments[j][0], self._ns, *self._k_graph_addr)
 
     def pair_lower_bounds_many(self, Rs: np.ndarray, rs: np.ndarray, part: int | None = None) -> np.ndarray:
         """``pair_lower_bounds`` at n poses at once: (n, n_pairs) box gaps, m; with ``part``, only
@@ -91,8 +91,8 @@ class ManyPoses:
             ad = self._k_addr
             a0, a1 = (0, len(self._k_air_center)) if part is None else self._air_piece_of_part[part]
             out = np.empty((len(Rs), (a1 - a0) * self._ns))
-            lib.box_bounds(len(Rs), Rs.ctypes.data, rs.ctypes.data, self._ns, ad["store_center"], ad["store_half"],
-                           a1 - a0, ad["air_center"] + 24 * a0, ad["air_half"] + 24 * a0, out.ctypes.data,
+            lib.box_bounds(len(Rs), kernel.addr(Rs), kernel.addr(rs), self._ns, ad["store_center"], ad["store_half"],
+                           a1 - a0, ad["air_center"] + 24 * a0, ad["air_half"] + 24 * a0, kernel.addr(out),
                            ad["scratch"])
             return out
         out = self._pair_lower_bounds_many_numpy(Rs, rs)
@@ -118,9 +118,9 @@ class ManyPoses:
         B = np.empty((n, len(self._pair_store)))
         P = np.empty((n, len(self._segments)))
         ad = self._k_addr
-        lib.pose_bounds(n, qs.ctypes.data, rs.ctypes.data, Rs.ctypes.data, self._ns, ad["store_center"],
-                        ad["store_half"], len(self._k_air_center), ad["air_center"], ad["air_half"], B.ctypes.data,
-                        ad["scratch"], len(self._segments), ad["seg_start"], ad["seg_end"], P.ctypes.data)
+        lib.pose_bounds(n, kernel.addr(qs), kernel.addr(rs), kernel.addr(Rs), self._ns, ad["store_center"],
+                        ad["store_half"], len(self._k_air_center), ad["air_center"], ad["air_half"], kernel.addr(B),
+                        ad["scratch"], len(self._segments), ad["seg_start"], ad["seg_end"], kernel.addr(P))
         return Rs, B, P
 
     def part_lower_bounds_many(self, pair_bounds: np.ndarray) -> np.ndarray:
@@ -130,8 +130,8 @@ class ManyPoses:
             return np.minimum.reduceat(pair_bounds, self._segment_starts, axis=1)
         B = kernel.c_double_array(pair_bounds)
         out = np.empty((len(B), len(self._segments)))
-        lib.segment_min(len(B), B.shape[1], B.ctypes.data, len(self._segments), self._k_addr["seg_start"],
-                        self._k_addr["seg_end"], out.ctypes.data)
+        lib.segment_min(len(B), B.shape[1], kernel.addr(B), len(self._segments), self._k_addr["seg_start"],
+                        self._k_addr["seg_end"], kernel.addr(out))
         return out
 
     def part_box_bounds(self, R_A_b, r_A, j: int) -> np.ndarray:
@@ -164,10 +164,10 @@ class ManyPoses:
         d, pair, flag = np.empty(m), np.empty(m, dtype=np.int32), np.empty(m, dtype=np.int32)
         p0, p1 = self._segments[j]
         seen = np.empty(p1 - p0, dtype=np.int8)
-        lib.part_distances(m, ks.ctypes.data, Rs.ctypes.data, rs.ctypes.data, B.ctypes.data, B.shape[1], p0, p1,
-                           self._ns, *self._k_graph_addr, directions.ctypes.data,
-                           -1 if hint is None else hint, d.ctypes.data, pair.ctypes.data, flag.ctypes.data,
-                           seen.ctypes.data)
+        lib.part_distances(m, kernel.addr(ks), kernel.addr(Rs), kernel.addr(rs), kernel.addr(B), B.shape[1], p0, p1,
+                           self._ns, *self._k_graph_addr, kernel.addr(directions),
+                           -1 if hint is None else hint, kernel.addr(d), kernel.addr(pair), kernel.addr(flag),
+                           kernel.addr(seen))
         return d, pair, flag
 
     def _pair_lower_bounds_many_numpy(self, Rs: np.ndarray, rs: np.ndarray) -> np.ndarray:
@@ -193,8 +193,8 @@ class ManyPoses:
         lib = kernel.library()
         if lib is not None and Rs.flags.c_contiguous and rs.flags.c_contiguous and Rs.dtype == np.float64:
             out = np.empty(m_poses)
-            lib.pair_plane_bounds(m_poses, Rs.ctypes.data + 72 * start, rs.ctypes.data + 24 * start, k, self._ns,
-                                  *self._k_graph_addr, n.ctypes.data, out.ctypes.data)
+            lib.pair_plane_bounds(m_poses, kernel.addr(Rs) + 72 * start, kernel.addr(rs) + 24 * start, k, self._ns,
+                                  *self._k_graph_addr, kernel.addr(n), kernel.addr(out))
             return out
         return self._plane_bounds_many_numpy(k, n, Rs[start:stop], rs[start:stop])
 

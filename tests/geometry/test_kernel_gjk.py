@@ -127,3 +127,16 @@ def test_climbed_plane_bounds_are_the_scanned_ones_on_the_spice_pieces():
                                    model._plane_bounds_many_numpy(k, u, Rs, rs), rtol=0, atol=1e-12)
         np.testing.assert_allclose(model.plane_bounds_many(k, u, Rs, rs, 10, 20),
                                    model._plane_bounds_many_numpy(k, u, Rs[10:20], rs[10:20]), rtol=0, atol=1e-12)
+
+
+def test_addr_is_the_address_ctypes_gives_for_every_kind_of_array():
+    """kernel.addr, the cheap address of an array's data the kernel calls take: the same integer
+    as ``.ctypes.data`` for a contiguous array, a view into one, a read-only one, an empty one
+    and a strided view (these two take ``.ctypes.data`` itself)."""
+    from orchestrator.geometry import kernel
+
+    base = np.arange(60, dtype=float).reshape(20, 3)
+    frozen = base.copy()
+    frozen.flags.writeable = False
+    for a in (base, base[5:], base[3], frozen, frozen[2:], np.empty((0, 3)), base[::2], base[:, 1]):
+        assert kernel.addr(a) == a.ctypes.data

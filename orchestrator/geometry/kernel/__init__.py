@@ -87,6 +87,20 @@ def hull_graphs(pieces):
     return v, off.astype(np.int32), starts, edges, climb, off[:-1].astype(np.int32)
 
 
+_CHAR_AT = ctypes.c_char.from_buffer
+
+
+def addr(a: np.ndarray) -> int:
+    """The address of a numpy array's data, what ``a.ctypes.data`` gives, in about a third of its
+    time (0.3 against 1.2 us: a ctypes view of the array's buffer; a campaign release makes ~100
+    kernel calls' worth of them); a read-only, empty or non-contiguous array takes
+    ``.ctypes.data``.  Keep the array alive during the call."""
+    try:
+        return ctypes.addressof(_CHAR_AT(a))
+    except (TypeError, ValueError, BufferError):
+        return a.ctypes.data
+
+
 def ptr(a: np.ndarray) -> int:
     """The address of a C-contiguous numpy array (keep the array alive during the call)."""
     assert a.flags.c_contiguous
