@@ -218,3 +218,43 @@ def test_a_simulator_dropped_without_close_closes_its_fmus_at_once():
         assert set(fmu._OPEN) - before == set()
     finally:
         gc.enable()
+
+
+def test_sample_many_checks_the_stop_rule_at_the_samples_sample_checks_it_at():
+    """ClearanceObserver.sample_many (the compiled loop's samples, several per call) against
+    sample (one at a time): the same samples kept, the rule checked after the same samples, the
+    same stop, over random strokes, call sizes and stops."""
+    import random
+
+    from orchestrator.cosim.observers import ClearanceObserver, Stop
+
+    def observer(stop_at_check):
+        ob = object.__new__(ClearanceObserver)
+        ob._n, ob._checked, ob.times, ob.stroking, ob.checks = 0, 0, [], [], []
+
+        def check_stop():
+            ob.checks.append(ob._n)
+            ob._checked = ob._n
+            return Stop("test", ob._n - 1) if len(ob.checks) == stop_at_check else None
+        ob.check_stop = check_stop
+        return ob
+
+    rng = random.Random(3)
+    for trial in range(300):
+        n = rng.randrange(1, 120)
+        vent = rng.randrange(0, n + 1)
+        stroking = [1 if k < vent or rng.random() < 0.05 else 0 for k in range(n)]
+        times = [k * 1e-3 for k in range(n)]
+        stop_at = rng.randrange(1, 6)
+        one, many = observer(stop_at), observer(stop_at)
+        for k in range(n):
+            why = one.sample(times[k], None, None, None, bool(stroking[k]))
+            if why:
+                break
+        i, why_many = 0, None
+        while i < n and not why_many:
+            size = rng.randrange(1, 40)
+            why_many, used = many.sample_many(times[i:i + size], stroking[i:i + size])
+            i += used
+        assert (many.times, many.stroking, many.checks, many._n) == (one.times, one.stroking, one.checks, one._n)
+        assert why_many == why
