@@ -494,13 +494,14 @@ class DaskExecutor:
 
         by_key: dict = {}
         futures: list = []
-        waiting = [0]  # releases submitted whose records are not handed back yet
+        waiting = 0  # releases submitted whose records are not handed back yet
 
         def submit(batch: list) -> list:
             # chunks sized by all the releases waiting, not by this batch alone: a group's stage 2
             # arriving mid-campaign goes in a few large tasks, the last ones in small ones
-            size = self.chunk_size(waiting[0] + len(batch))
-            waiting[0] += len(batch)
+            nonlocal waiting
+            size = self.chunk_size(waiting + len(batch))
+            waiting += len(batch)
             new = []
             for i in range(0, len(batch), size):
                 chunk = batch[i:i + size]
@@ -523,7 +524,7 @@ class DaskExecutor:
                     recs = [failed_record(t, f"{type(exc).__name__}: {exc}", retry=True) for t in chunk]
                 ready.extend(recs)  # before the release: a released future is "cancelled" to Dask
                 fut.release()
-                waiting[0] -= len(chunk)
+                waiting -= len(chunk)
                 while ready:
                     yield ready.popleft()
                 if more:  # tasks the caller added meanwhile (studies/runner.py's follow)

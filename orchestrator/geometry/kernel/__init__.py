@@ -37,7 +37,7 @@ def library():
     lib = cbuild.load("kernel", SOURCES)
     if lib is None:
         return None
-    # addresses are passed as plain integers (numpy's ``.ctypes.data``): far cheaper per call
+    # addresses are passed as plain integers (addr below, or numpy's ``.ctypes.data``): far cheaper per call
     # than ctypes pointer objects, which matters for the one-pose calls
     i, vp = ctypes.c_int, ctypes.c_void_p
     lib.box_bounds.argtypes = [i, vp, vp, i, vp, vp, i, vp, vp, vp, vp]
@@ -99,12 +99,6 @@ def addr(a: np.ndarray) -> int:
         return ctypes.addressof(_CHAR_AT(a))
     except (TypeError, ValueError, BufferError):
         return a.ctypes.data
-
-
-def ptr(a: np.ndarray) -> int:
-    """The address of a C-contiguous numpy array (keep the array alive during the call)."""
-    assert a.flags.c_contiguous
-    return a.ctypes.data
 
 
 def c_double_array(a) -> np.ndarray:
