@@ -521,8 +521,11 @@ def build_fmu(mo_path: Path, out_dir: Path = FMU_DIR, force: bool = False, quiet
     validate_description(work, model)
 
     so = bin_dir / f"{model}.so"
+    # -O3 -fno-plt: the generated ODE calls libm's fmax/fmin a hundred times an evaluation, through
+    # the PLT at -O2; 2-3 % of a whole release, measured, with the same d_min to the bit (no
+    # -ffast-math, and -std=c99 keeps -ffp-contract=off: IEEE arithmetic, no fused multiply-adds).
     cmd = [
-        "gcc", "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-std=c99", "-D_POSIX_C_SOURCE=200809L",
+        "gcc", "-shared", "-fPIC", "-O3", "-fno-plt", "-fvisibility=hidden", "-std=c99", "-D_POSIX_C_SOURCE=200809L",
         "-Wall", "-Wno-unused-variable", "-Wno-unused-function", "-Wno-maybe-uninitialized",
         "-I", str(src_dir),
         str(src_dir / "fmi2_cs_shell.c"), "-o", str(so), "-lm",
