@@ -89,5 +89,7 @@ def test_a_scheduler_that_does_not_answer_is_a_named_error(tmp_path, capsys, mon
     for address in ("bogus", "tcp://127.0.0.1:9"):
         code = main(["campaign", str(ROOT / "cases" / "f16_spice"), "--out", str(tmp_path / "c"), "--no-report", "--scheduler", address])
         err = capsys.readouterr().err
-        assert code == 2 and err.startswith(f"error: --scheduler {address}: no Dask scheduler answered there"), err
+        # "in", not "startswith": a warning another test's Dask client left to be logged may come first
+        assert code == 2 and f"error: --scheduler {address}: no Dask scheduler answered there" in err, err
+        assert "Traceback" not in err, err
     assert not (tmp_path / "c").exists()  # nothing written
