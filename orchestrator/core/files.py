@@ -10,7 +10,8 @@ file or the new one, never half of one; a writer that fails leaves nothing.
 JSON policy (:func:`json_safe`): NaN and infinities are written as ``null``
 (strict JSON, readable by every JSON parser), numpy scalars and arrays as plain
 numbers and lists, paths as strings, tuples as lists.  Kept free of heavy
-imports (no pandas, no matplotlib): campaign workers use it too.
+imports (no pandas, no matplotlib): campaign workers use it too.  A record log's
+lines (:func:`json_line`) are written by orjson: the same values, compact.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
+import orjson
 
 from .errors import InputError
 
@@ -166,12 +168,30 @@ def json_safe(obj):
 
 def json_text(obj, indent: int | None = 2) -> str:
     """The project's JSON text for ``obj`` (see the module's JSON policy)."""
-    if indent is None:
-        try:  # already plain (a record a worker made JSON-safe): the same text, without the walk
-            return json.dumps(obj, sort_keys=True, allow_nan=False)
-        except (TypeError, ValueError):
-            return json.dumps(json_safe(obj), sort_keys=True, allow_nan=False)
     return json.dumps(json_safe(obj), indent=indent, allow_nan=False)
+
+
+_LINE = orjson.OPT_SORT_KEYS | orjson.OPT_APPEND_NEWLINE
+
+
+def json_line(obj) -> bytes:
+    """``obj`` as one line of a record log (UTF-8, sorted keys, no spaces, ending in a newline).
+
+    orjson, not json.dumps: a campaign's parent writes every record, and a release record costs
+    it about 11 us against 110 (measured on 960 records): the parent's time per record bounds
+    how many workers a campaign can keep busy.  The values are those of ``json.dumps``: floats
+    written shortest-round-trip (``1e-05`` as ``0.00001``), read back to the same bits by json and
+    orjson alike (tests/core/test_files.py); NaN and infinities orjson writes as null itself, as
+    the policy does.  A record not plain yet (numpy values, paths, non-string keys) takes the
+    policy's walk first; what orjson still refuses (an integer beyond 64 bits), json writes."""
+    try:
+        return orjson.dumps(obj, option=_LINE)
+    except TypeError:
+        safe = json_safe(obj)
+        try:
+            return orjson.dumps(safe, option=_LINE)
+        except TypeError:
+            return (json.dumps(safe, sort_keys=True, separators=(",", ":"), allow_nan=False) + "\n").encode()
 
 
 def write_json(path: str | Path, obj, indent: int | None = 2) -> Path:

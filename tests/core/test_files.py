@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.core.files import atomic_write, atomic_write_text, canonical_json, json_safe, write_json
+from orchestrator.core.files import atomic_write, atomic_write_text, canonical_json, json_line, json_safe, write_json
 
 
 def test_atomic_write_replaces_whole_and_leaves_no_temporary(tmp_path):
@@ -45,6 +45,36 @@ def test_json_policy_nan_is_null_numpy_is_plain(tmp_path):
     text = p.read_text()
     assert "NaN" not in text and "Infinity" not in text
     assert json.loads(text)["a"] is None
+
+
+def test_json_line_gives_json_dumps_values_to_the_bit():
+    """A record log line (orjson) parses, with json and with orjson, to exactly the values
+    json.dumps writes: 20,000 random doubles of every magnitude, the spellings that differ
+    (1e-05 is written 0.00001), signed zero, nested records; one line, sorted keys."""
+    import random
+    import struct
+
+    import orjson
+
+    rnd = random.Random(7)
+    doubles = [struct.unpack("d", struct.pack("Q", rnd.getrandbits(64)))[0] for _ in range(20000)]
+    doubles = [x for x in doubles if math.isfinite(x)] + [1e-05, 5e-05, 1e16, 1e22, 0.1, -0.0, 2.0000000000000018]
+    rec = {"z": {"b": doubles, "a": "x"}, "a": [1, True, None, "é"]}
+    line = json_line(rec)
+    assert line.endswith(b"\n") and line.count(b"\n") == 1
+    bits = [struct.pack("d", x) for x in doubles]
+    for parsed in (json.loads(line), orjson.loads(line)):
+        assert parsed["a"] == rec["a"] and [struct.pack("d", x) for x in parsed["z"]["b"]] == bits
+    assert list(json.loads(line)) == ["a", "z"]  # sorted keys
+
+
+def test_json_line_follows_the_policy_for_what_is_not_plain():
+    """numpy values, tuples, paths, non-string keys, NaN and infinities as json_safe makes them;
+    an integer beyond 64 bits (orjson refuses it) through json."""
+    obj = {"a": math.nan, "b": np.float64(1.5), "c": np.array([1.0, np.inf]), "d": (1, 2), "e": np.bool_(True),
+           "f": Path("/x"), "g": np.int64(3), 7: "key", "h": 2 ** 70}
+    assert json.loads(json_line(obj)) == {"a": None, "b": 1.5, "c": [1.0, None], "d": [1, 2], "e": True,
+                                          "f": "/x", "g": 3, "7": "key", "h": 2 ** 70}
 
 
 def test_canonical_json_is_order_free_and_refuses_nan():

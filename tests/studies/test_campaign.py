@@ -11,6 +11,7 @@ data: every run there fails), 8000 and 25,000 ft, both configurations, span S0,
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import signal
@@ -121,6 +122,22 @@ def test_fingerprint_follows_the_case_data(small_case, tmp_path):
     assert case_fingerprint(load_case(copy)) != fp
 
 
+def test_result_store_reads_a_log_written_by_json_dumps(tmp_path):
+    """Logs written before the lines came from orjson (json.dumps' spaces and float spelling) are
+    read to the same records, and new lines are appended after them."""
+    old = {"run_id": "ab" + "0" * 62, "status": "ok", "x": 1e-05, "y": [5e-05, 1e16, -0.0], "z": None}
+    log = tmp_path / "runs" / LOG_NAME
+    log.parent.mkdir()
+    log.write_text(json.dumps(old, sort_keys=True) + "\n")
+    new = {**old, "run_id": "cd" + "0" * 62}
+    with ResultStore(tmp_path) as store:
+        assert store.load(old["run_id"]) == old
+        store.save(new)
+    with ResultStore(tmp_path) as store:
+        assert store.records() == {old["run_id"]: old, new["run_id"]: new}
+    assert [math.copysign(1, r["y"][2]) for r in _stored(tmp_path).values()] == [-1, -1]  # -0.0 kept
+
+
 def test_result_store_appends_and_ignores_damaged_lines(tmp_path):
     rec = {"run_id": "ab" + "0" * 62, "status": "ok", "x": 1.5}
     other = {"run_id": "cd" + "0" * 62, "status": "ok", "x": 2.5}
@@ -129,7 +146,7 @@ def test_result_store_appends_and_ignores_damaged_lines(tmp_path):
         assert p == tmp_path / "runs" / LOG_NAME
         assert store.load(rec["run_id"]) == rec
     assert [q.name for q in p.parent.iterdir()] == [LOG_NAME]  # one file, no temporary
-    assert p.read_text() == json.dumps(rec, sort_keys=True) + "\n"  # one line per record
+    assert p.read_text() == json.dumps(rec, sort_keys=True, separators=(",", ":")) + "\n"  # one line per record
     with ResultStore(tmp_path) as store:  # a new store reads the log
         assert store.load(rec["run_id"]) == rec and store.load(other["run_id"]) is None
         store.save(other)
