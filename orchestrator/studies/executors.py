@@ -42,8 +42,10 @@ from concurrent.futures.process import BrokenProcessPool
 
 from typing import TYPE_CHECKING
 
+import orjson
+
 from ..core.errors import InputError
-from ..core.files import json_safe, process_alive
+from ..core.files import json_line, json_safe, process_alive
 from .forkserver import default_start_method
 from .forkserver import context as forkserver_context
 from .tasks import FORMAT_VERSION, CaseRef, case_fingerprint
@@ -135,15 +137,30 @@ def execute_task(case_ref: CaseRef, task: dict) -> dict:
     })
 
 
-def execute_tasks(case_ref: CaseRef, tasks: list[dict]) -> list[dict]:
-    """Run several tasks in turn (one Dask task); never raises: each has its record."""
-    return [execute_task(case_ref, t) for t in tasks]
+def execute_tasks(case_ref: CaseRef, tasks: list[dict]) -> bytes:
+    """Run several tasks in turn (one Dask task); never raises: each has its record
+    (``encode_records``)."""
+    return encode_records([execute_task(case_ref, t) for t in tasks])
 
 
-def run_chunk(fn, case_ref: CaseRef, tasks: list[dict]) -> list[dict]:
+def run_chunk(fn, case_ref: CaseRef, tasks: list[dict]) -> bytes:
     """A local pool's task: ``fn(case_ref, task)`` for each task in turn (fn: execute_task, or a
-    test's stand-in); never raises when fn does not."""
-    return [fn(case_ref, t) for t in tasks]
+    test's stand-in); never raises when fn does not.  The records as ``encode_records``."""
+    return encode_records([fn(case_ref, t) for t in tasks])
+
+
+def encode_records(records: list[dict]) -> bytes:
+    """A chunk's records for the way back to the campaign: their record-log lines (core/files.py
+    json_line), one bytes object.  Cheaper than pickling the dicts at both ends (orjson 8 us a
+    record, the pickle of a chunk of them 21 us in the worker and 26 us in the parent, measured),
+    and Dask moves and sizes a bytes object without walking it.  The values are the records'
+    (floats to the bit: the log's own format)."""
+    return b"".join(json_line(r) for r in records)
+
+
+def decode_records(blob: bytes) -> list[dict]:
+    """The records of an ``encode_records`` chunk."""
+    return [orjson.loads(line) for line in blob.split(b"\n") if line]
 
 
 def failed_record(task: dict, reason: str, retry: bool = False) -> dict:
@@ -396,7 +413,7 @@ class LocalPoolExecutor:
                 broken = []
                 for fut in done:
                     try:
-                        recs = fut.result()
+                        recs = decode_records(fut.result())
                     except (BrokenProcessPool, CancelledError):
                         broken += inflight.pop(fut)
                         continue
@@ -437,7 +454,7 @@ class LocalPoolExecutor:
             seen = {r.get("run_id") for r in self.salvaged}
             for fut in inflight:
                 if fut.done() and not fut.cancelled() and fut.exception() is None:
-                    self.salvaged += [r for r in fut.result() if r.get("run_id") not in seen]
+                    self.salvaged += [r for r in decode_records(fut.result()) if r.get("run_id") not in seen]
             raise
 
     def close(self):
@@ -519,7 +536,7 @@ class DaskExecutor:
             for fut in done:
                 chunk = by_key[fut.key]
                 try:
-                    recs = fut.result()
+                    recs = decode_records(fut.result())
                 except Exception as exc:  # KilledWorker after Dask's own retries, lost data...
                     recs = [failed_record(t, f"{type(exc).__name__}: {exc}", retry=True) for t in chunk]
                 ready.extend(recs)  # before the release: a released future is "cancelled" to Dask
@@ -540,7 +557,7 @@ class DaskExecutor:
             for f in futures:
                 if f.status == "finished":
                     try:
-                        self.salvaged += [r for r in f.result(timeout=1) if r.get("run_id") not in seen]
+                        self.salvaged += [r for r in decode_records(f.result(timeout=1)) if r.get("run_id") not in seen]
                     except Exception:
                         pass
             self.client.cancel([f for f in futures if not f.done()])

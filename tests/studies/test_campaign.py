@@ -498,6 +498,24 @@ def test_closing_the_stream_mid_chunk_hands_back_every_finished_release(tmp_path
     assert len(finished) >= 5  # the first chunk of four and more: records beyond the one taken
 
 
+def test_a_chunk_of_records_comes_back_as_it_was_sent():
+    """Workers hand a chunk back as record-log lines (executors.encode_records): the parent gets
+    the same records, floats to the bit and signed zero included, failed records too; the
+    line of a record is the one the store writes."""
+    from orchestrator.core.files import json_line
+    from orchestrator.studies.executors import decode_records, encode_records, failed_record
+
+    task = {"run_id": "ab" + "0" * 62, "stage": "x", "label": "l", "point": "p", "condition": {"mach": 0.95}, "meta": {}}
+    recs = [{**task, "status": "ok", "summary": {"d_min_in": 5.809069160742305, "t": 1e-05, "z": -0.0,
+                                                  "text": "line\nbreak \u00e9", "per_part": {"wing": 11.0324395846095}}},
+            failed_record(task, "FMU error: a reason\nwith a newline")]
+    blob = encode_records(recs)
+    assert isinstance(blob, bytes) and blob == b"".join(json_line(r) for r in recs)
+    back = decode_records(blob)
+    assert back == recs and math.copysign(1, back[0]["summary"]["z"]) == -1
+    assert decode_records(encode_records([])) == []
+
+
 def _ok(case_ref, task):
     """A stand-in release that takes 5 ms and succeeds."""
     time.sleep(0.005)
