@@ -176,7 +176,12 @@ def main(argv=None):
         for name, v in rates.items():
             aim = f" (aim {AIMS[name]}: met in {sum(x >= AIMS[name] for x in v)} of {len(v)})" if name in AIMS else \
                 " (baseline)"
-            print(f"{name}: median {statistics.median(v):.1f} releases/s, min {min(v):.1f}, max {max(v):.1f}{aim}")
+            med = statistics.median(v)
+            # the median's time over this run's floor (its releases x one release in process / its
+            # workers): the host's speed drifts between benchmarks, this ratio much less
+            workers = 1 if "1 worker" in name else 2
+            print(f"{name}: median {med:.1f} releases/s, min {min(v):.1f}, max {max(v):.1f}{aim}; "
+                  f"x{workers / (med * floor):.2f} the floor")
         print(f"parallel efficiency (2 workers against 1 in the same round): median {statistics.median(effs):.2f}, "
               f"min {min(effs):.2f}, max {max(effs):.2f} (aim 0.85: met in {sum(e >= 0.85 for e in effs)} of "
               f"{len(effs)})")
