@@ -30,7 +30,7 @@ class _Deferred(types.ModuleType):
         super().__init__(name)
         self.__spec__ = spec
         self.__loader__ = spec.loader
-        self.__dict__["_lock"] = threading.Lock()
+        self.__dict__["_lock"] = threading.RLock()  # re-entrant: the real import may read the stand-in
         self.__dict__["_real"] = None
 
     def _load(self) -> types.ModuleType:
@@ -39,11 +39,14 @@ class _Deferred(types.ModuleType):
             if real is None:
                 if sys.modules.get(self.__name__) is self:
                     del sys.modules[self.__name__]
+                parent, _, child = self.__name__.rpartition(".")
+                package = sys.modules.get(parent) if parent else None
+                if package is not None and vars(package).get(child) is self:
+                    delattr(package, child)  # while the real one loads, the package finds it, not this
                 real = importlib.import_module(self.__name__)
                 self.__dict__["_real"] = real
-                parent, _, child = self.__name__.rpartition(".")
-                if parent and parent in sys.modules:
-                    setattr(sys.modules[parent], child, real)
+                if package is not None:
+                    setattr(package, child, real)
             return real
 
     def __getattr__(self, attr: str):  # only for what the stand-in does not hold itself
@@ -62,7 +65,28 @@ def defer(name: str) -> None:
     spec = importlib.util.find_spec(name)
     if spec is None:
         return
-    sys.modules[name] = _Deferred(name, spec)
+    stand_in = sys.modules[name] = _Deferred(name, spec)
+    parent, _, child = name.rpartition(".")
+    if parent and parent in sys.modules and child not in vars(sys.modules[parent]):
+        # the stand-in is also the package's attribute, as the real module would be: a package
+        # whose __getattr__ imports the submodule (numpy's: ``import numpy.testing as testing``)
+        # would otherwise ask itself again, the import system finding the stand-in and setting
+        # nothing, without end
+        setattr(sys.modules[parent], child, stand_in)
+
+
+# numpy submodules that nothing here uses and scipy imports all the same: its vendored
+# array_api_compat runs ``from numpy import *``, and numpy's __all__ names its lazily imported
+# submodules, so every process that imports scipy.optimize, .interpolate or .stats also imported
+# numpy.f2py and numpy.testing (0.08 s together, measured): in ``run``, in the fork server's
+# preload, in every fresh Dask worker.  Deferred, they are imported by whoever reads from them.
+NUMPY_UNUSED = ("numpy.f2py", "numpy.testing")
+
+
+def defer_numpy_unused() -> None:
+    """``defer`` each of NUMPY_UNUSED (see there); before the first scipy import."""
+    for name in NUMPY_UNUSED:
+        defer(name)
 
 
 def is_deferred(name: str) -> bool:

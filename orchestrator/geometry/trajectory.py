@@ -13,10 +13,15 @@ from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
-from ..core.frames import body_to_aircraft_dcm
-from .clearance import ClearanceModel, ClearanceResult
+from ..core.lazy import defer_numpy_unused
+
+defer_numpy_unused()  # before the first scipy import (core/lazy.py says why)
+
+from scipy.optimize import minimize_scalar  # noqa: E402
+
+from ..core.frames import body_to_aircraft_dcm  # noqa: E402
+from .clearance import ClearanceModel, ClearanceResult  # noqa: E402
 
 # --------------------------------------------------------------------------------------
 # Between communication steps

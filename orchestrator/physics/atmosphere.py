@@ -29,9 +29,13 @@ import math
 from functools import lru_cache
 from typing import NamedTuple
 
-from ambiance import CONST, Atmosphere
+from ..core.lazy import defer_numpy_unused
 
-from ..core.units import FOOT, metres_from_feet
+defer_numpy_unused()  # before ambiance imports scipy.optimize (core/lazy.py says why)
+
+from ambiance import CONST, Atmosphere  # noqa: E402
+
+from ..core.units import FOOT, metres_from_feet  # noqa: E402
 
 H_MIN_M = float(CONST.h_min)  # m, lowest geometric altitude ambiance computes (-5004 m)
 H_MAX_M = float(CONST.h_max)  # m, highest geometric altitude ambiance computes (81,020 m)

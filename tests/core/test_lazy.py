@@ -59,3 +59,37 @@ def test_defer_leaves_an_imported_module_alone():
         print(is_deferred("scipy.optimize"), "no_such_module_here" in sys.modules)
     """)
     assert out == "False False"
+
+
+def test_numpy_submodules_scipy_does_not_need_stay_unimported_and_load_when_read():
+    """numpy's own __getattr__ imports a submodule with ``import numpy.testing as testing``: the
+    stand-in is the package's attribute, so that finds it (no recursion); scipy's ``from numpy
+    import *`` binds the stand-ins; the first read loads the real module everywhere."""
+    out = _run("""
+        import sys
+        from orchestrator.core.lazy import NUMPY_UNUSED, defer_numpy_unused, is_deferred
+        defer_numpy_unused()
+        import numpy as np, scipy.optimize, scipy.interpolate, scipy.stats
+        assert all(is_deferred(n) for n in NUMPY_UNUSED), [n for n in NUMPY_UNUSED if not is_deferred(n)]
+        assert "numpy.f2py.crackfortran" not in sys.modules and "numpy.testing._private" not in sys.modules
+        from numpy.testing import assert_allclose       # the first read
+        assert_allclose(np.array([1.0]), np.array([1.0]))
+        assert not is_deferred("numpy.testing") and np.testing is sys.modules["numpy.testing"]
+        assert np.testing.assert_allclose is assert_allclose
+        import numpy.f2py
+        reads = callable(np.f2py.main)  # the first read of numpy.f2py
+        print(is_deferred("numpy.f2py"), type(np.f2py).__name__, reads)
+    """)
+    assert out == "False module True"
+
+
+def test_the_release_path_does_not_import_numpys_unused_submodules():
+    """What the fork server preloads for the workers, and what ``run`` imports."""
+    out = _run("""
+        import sys
+        import orchestrator.studies.executors, orchestrator.cosim.simulator, orchestrator.case.loader
+        import orchestrator.cli.release, orchestrator.geometry.trajectory
+        from orchestrator.core.lazy import NUMPY_UNUSED, is_deferred
+        print([n for n in NUMPY_UNUSED if not is_deferred(n)], "scipy.optimize._optimize" in sys.modules)
+    """)
+    assert out == "[] True"
