@@ -171,19 +171,24 @@ def json_text(obj, indent: int | None = 2) -> str:
     return json.dumps(json_safe(obj), indent=indent, allow_nan=False)
 
 
-_LINE = orjson.OPT_SORT_KEYS | orjson.OPT_APPEND_NEWLINE
+# dataclasses through json_safe (its fields, then sorted as every dict), not orjson's field order
+_LINE = orjson.OPT_SORT_KEYS | orjson.OPT_APPEND_NEWLINE | orjson.OPT_PASSTHROUGH_DATACLASS
 
 
 def json_line(obj) -> bytes:
-    """``obj`` as one line of a record log (UTF-8, sorted keys, no spaces, ending in a newline).
+    """``obj`` as one line of a record log (UTF-8, sorted keys, no spaces, ending in a newline);
+    ``read_json_line`` reads it back.
 
     orjson, not json.dumps: a campaign's parent writes every record, and a release record costs
     it about 11 us against 110 (measured on 960 records): the parent's time per record bounds
     how many workers a campaign can keep busy.  The values are those of ``json.dumps``: floats
     written shortest-round-trip (``1e-05`` as ``0.00001``), read back to the same bits by json and
     orjson alike (tests/core/test_files.py); NaN and infinities orjson writes as null itself, as
-    the policy does.  A record not plain yet (numpy values, paths, non-string keys) takes the
-    policy's walk first; what orjson still refuses (an integer beyond 64 bits), json writes."""
+    the policy does.  A record not plain yet (numpy values, paths, non-string keys, dataclasses)
+    takes the policy's walk first.  What orjson refuses even then (an integer beyond 64 bits,
+    which it would also read back as a float; a string with a lone surrogate, which a path of
+    non-UTF-8 bytes becomes) json writes, exactly, behind one leading space (JSON allows it):
+    the mark that tells ``read_json_line`` to read that line with json too."""
     try:
         return orjson.dumps(obj, option=_LINE)
     except TypeError:
@@ -191,7 +196,18 @@ def json_line(obj) -> bytes:
         try:
             return orjson.dumps(safe, option=_LINE)
         except TypeError:
-            return (json.dumps(safe, sort_keys=True, separators=(",", ":"), allow_nan=False) + "\n").encode()
+            return b" " + (json.dumps(safe, sort_keys=True, separators=(",", ":"), allow_nan=False) + "\n").encode()
+
+
+def read_json_line(line: bytes):
+    """The value of one line ``json_line`` wrote, or one json.dumps wrote (record logs of before);
+    ValueError when it is neither (a line cut short, an empty one)."""
+    if line[:1] == b" ":
+        return json.loads(line)
+    try:
+        return orjson.loads(line)
+    except ValueError:  # json.dumps' escape of a lone surrogate, which orjson refuses to read
+        return json.loads(line)
 
 
 def write_json(path: str | Path, obj, indent: int | None = 2) -> Path:

@@ -24,36 +24,59 @@ import types
 
 
 class _Deferred(types.ModuleType):
-    """The stand-in (see the module docstring)."""
+    """The stand-in (see the module docstring).  Reads, writes and deletions of attributes it does
+    not hold itself go to the real module (a test's ``monkeypatch.setattr(np.testing, ...)``
+    patches the real one); pickled, it is the real module's name."""
+
+    _OWN = frozenset({"__spec__", "__loader__", "__name__", "__doc__", "__package__"})
 
     def __init__(self, name: str, spec):
         super().__init__(name)
         self.__spec__ = spec
         self.__loader__ = spec.loader
-        self.__dict__["_lock"] = threading.RLock()  # re-entrant: the real import may read the stand-in
+        self.__dict__["_lock"] = threading.Lock()
         self.__dict__["_real"] = None
 
     def _load(self) -> types.ModuleType:
-        with self.__dict__["_lock"]:
-            real = self.__dict__["_real"]
-            if real is None:
-                if sys.modules.get(self.__name__) is self:
-                    del sys.modules[self.__name__]
-                parent, _, child = self.__name__.rpartition(".")
-                package = sys.modules.get(parent) if parent else None
-                if package is not None and vars(package).get(child) is self:
-                    delattr(package, child)  # while the real one loads, the package finds it, not this
-                real = importlib.import_module(self.__name__)
-                self.__dict__["_real"] = real
-                if package is not None:
-                    setattr(package, child, real)
+        real = self.__dict__["_real"]
+        if real is not None:
             return real
+        parent, _, child = self.__name__.rpartition(".")
+        package = sys.modules.get(parent) if parent else None
+        with self.__dict__["_lock"]:  # only the bookkeeping: the import below must not hold it
+            if sys.modules.get(self.__name__) is self:
+                del sys.modules[self.__name__]
+            if package is not None and vars(package).get(child) is self:
+                delattr(package, child)  # while the real one loads, the package finds it, not this
+        # outside the lock: importlib's own per-module lock makes a second thread wait for this
+        # import, and holding ours too could deadlock with a thread importing a submodule
+        real = importlib.import_module(self.__name__)
+        with self.__dict__["_lock"]:
+            self.__dict__["_real"] = real
+            if package is not None:
+                setattr(package, child, real)
+        return real
 
     def __getattr__(self, attr: str):  # only for what the stand-in does not hold itself
         return getattr(self._load(), attr)
 
+    def __setattr__(self, attr: str, value) -> None:
+        if attr in self._OWN:
+            super().__setattr__(attr, value)
+        else:
+            setattr(self._load(), attr, value)
+
+    def __delattr__(self, attr: str) -> None:
+        if attr in self._OWN:
+            super().__delattr__(attr)
+        else:
+            delattr(self._load(), attr)
+
     def __dir__(self):
         return dir(self._load())
+
+    def __reduce__(self):
+        return importlib.import_module, (self.__name__,)
 
 
 def defer(name: str) -> None:

@@ -42,10 +42,8 @@ from concurrent.futures.process import BrokenProcessPool
 
 from typing import TYPE_CHECKING
 
-import orjson
-
 from ..core.errors import InputError
-from ..core.files import json_line, json_safe, process_alive
+from ..core.files import json_line, json_safe, process_alive, read_json_line
 from .forkserver import default_start_method
 from .forkserver import context as forkserver_context
 from .tasks import FORMAT_VERSION, CaseRef, case_fingerprint
@@ -140,27 +138,38 @@ def execute_task(case_ref: CaseRef, task: dict) -> dict:
 def execute_tasks(case_ref: CaseRef, tasks: list[dict]) -> bytes:
     """Run several tasks in turn (one Dask task); never raises: each has its record
     (``encode_records``)."""
-    return encode_records([execute_task(case_ref, t) for t in tasks])
+    return encode_records(tasks, [execute_task(case_ref, t) for t in tasks])
 
 
 def run_chunk(fn, case_ref: CaseRef, tasks: list[dict]) -> bytes:
     """A local pool's task: ``fn(case_ref, task)`` for each task in turn (fn: execute_task, or a
     test's stand-in); never raises when fn does not.  The records as ``encode_records``."""
-    return encode_records([fn(case_ref, t) for t in tasks])
+    return encode_records(tasks, [fn(case_ref, t) for t in tasks])
 
 
-def encode_records(records: list[dict]) -> bytes:
-    """A chunk's records for the way back to the campaign: their record-log lines (core/files.py
-    json_line), one bytes object.  Cheaper than pickling the dicts at both ends (orjson 8 us a
-    record, the pickle of a chunk of them 21 us in the worker and 26 us in the parent, measured),
-    and Dask moves and sizes a bytes object without walking it.  The values are the records'
-    (floats to the bit: the log's own format)."""
-    return b"".join(json_line(r) for r in records)
+def encode_records(tasks: list[dict], records: list[dict]) -> bytes:
+    """A chunk's records (one per task) for the way back to the campaign: their record-log lines
+    (core/files.py json_line), one bytes object.  Cheaper than pickling the dicts at both ends
+    (orjson 8 us a record, the pickle of a chunk of them 21 us in the worker and 26 us in the
+    parent, measured), and Dask moves and sizes a bytes object without walking it.  The values
+    are the records' (floats to the bit: the log's own format).  A record no JSON can hold (a
+    stand-in's set or object) becomes its task's failed record, saying so, and not the chunk's."""
+    lines = []
+    for task, rec in zip(tasks, records):
+        try:
+            lines.append(json_line(rec))
+        except (TypeError, ValueError) as exc:
+            lines.append(json_line(failed_record(task, f"the release's record cannot be written as JSON "
+                                                       f"({type(exc).__name__}: {exc})")))
+    return b"".join(lines)
 
 
-def decode_records(blob: bytes) -> list[dict]:
-    """The records of an ``encode_records`` chunk."""
-    return [orjson.loads(line) for line in blob.split(b"\n") if line]
+def decode_records(blob) -> list[dict]:
+    """The records of an ``encode_records`` chunk (a worker of the version before, which sent the
+    list itself: that list)."""
+    if isinstance(blob, list):
+        return blob
+    return [read_json_line(line) for line in blob.split(b"\n") if line]
 
 
 def failed_record(task: dict, reason: str, retry: bool = False) -> dict:
@@ -417,7 +426,7 @@ class LocalPoolExecutor:
                     except (BrokenProcessPool, CancelledError):
                         broken += inflight.pop(fut)
                         continue
-                    except Exception as exc:  # pickling trouble and the like: recorded, not raised
+                    except Exception as exc:  # a chunk that cannot come back or be read: recorded, not raised
                         recs = [failed_record(t, f"{type(exc).__name__}: {exc}", retry=True) for t in inflight[fut]]
                     ready.extend(recs)  # before the future leaves inflight: an interrupt salvages them
                     for t in inflight.pop(fut):
@@ -454,7 +463,11 @@ class LocalPoolExecutor:
             seen = {r.get("run_id") for r in self.salvaged}
             for fut in inflight:
                 if fut.done() and not fut.cancelled() and fut.exception() is None:
-                    self.salvaged += [r for r in decode_records(fut.result()) if r.get("run_id") not in seen]
+                    try:
+                        recs = decode_records(fut.result())
+                    except Exception:  # not readable: those releases run again on resume
+                        continue
+                    self.salvaged += [r for r in recs if r.get("run_id") not in seen]
             raise
 
     def close(self):

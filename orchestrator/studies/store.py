@@ -8,10 +8,8 @@ import os
 import weakref
 from pathlib import Path
 
-import orjson
-
 from ..core.errors import InputError
-from ..core.files import FILE_MODE, json_line
+from ..core.files import FILE_MODE, json_line, read_json_line
 
 LOG_NAME = "records.jsonl"
 
@@ -62,7 +60,7 @@ class ResultStore:
             raise InputError(f"{self.log}: the record log cannot be read ({exc.strerror or exc})") from None
         for line in data.split(b"\n"):
             try:
-                rec = orjson.loads(line)  # a 4 kB record 4 times faster than json.loads: a resume reads them all
+                rec = read_json_line(line)  # orjson: 4 times json.loads for a 4 kB record, a resume reads them all
             except ValueError:  # a line cut short, or the empty piece after the last newline
                 continue
             if isinstance(rec, dict) and isinstance(rec.get("run_id"), str):

@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.core.files import atomic_write, atomic_write_text, canonical_json, json_line, json_safe, write_json
+from orchestrator.core.files import (atomic_write, atomic_write_text, canonical_json, json_line, json_safe,
+                                     read_json_line, write_json)
 
 
 def test_atomic_write_replaces_whole_and_leaves_no_temporary(tmp_path):
@@ -68,13 +69,35 @@ def test_json_line_gives_json_dumps_values_to_the_bit():
     assert list(json.loads(line)) == ["a", "z"]  # sorted keys
 
 
+def test_json_line_of_a_dataclass_has_sorted_keys_as_every_dict():
+    import dataclasses
+
+    @dataclasses.dataclass
+    class D:
+        z: float = 1.0
+        a: tuple = (1, 2)
+
+    assert json_line({"d": D()}) == b'{"d":{"a":[1,2],"z":1.0}}\n'
+
+
 def test_json_line_follows_the_policy_for_what_is_not_plain():
     """numpy values, tuples, paths, non-string keys, NaN and infinities as json_safe makes them;
     an integer beyond 64 bits (orjson refuses it) through json."""
     obj = {"a": math.nan, "b": np.float64(1.5), "c": np.array([1.0, np.inf]), "d": (1, 2), "e": np.bool_(True),
            "f": Path("/x"), "g": np.int64(3), 7: "key", "h": 2 ** 70}
-    assert json.loads(json_line(obj)) == {"a": None, "b": 1.5, "c": [1.0, None], "d": [1, 2], "e": True,
-                                          "f": "/x", "g": 3, "7": "key", "h": 2 ** 70}
+    want = {"a": None, "b": 1.5, "c": [1.0, None], "d": [1, 2], "e": True, "f": "/x", "g": 3, "7": "key",
+            "h": 2 ** 70}
+    assert json.loads(json_line(obj)) == want and read_json_line(json_line(obj)) == want
+    assert type(read_json_line(json_line(obj))["h"]) is int  # orjson would read it as a float
+
+
+def test_read_json_line_reads_what_json_dumps_wrote_and_refuses_a_cut_line():
+    old = {"p": "caf\udce9", "x": 1e-05, "n": None}
+    assert read_json_line(json.dumps(old, sort_keys=True).encode()) == old
+    assert read_json_line(json_line(old)) == old and json_line(old).startswith(b" ")
+    for bad in (b"", b'{"a": 1', json_line({"a": 1})[:5]):
+        with pytest.raises(ValueError):
+            read_json_line(bad)
 
 
 def test_canonical_json_is_order_free_and_refuses_nan():

@@ -93,3 +93,29 @@ def test_the_release_path_does_not_import_numpys_unused_submodules():
         print([n for n in NUMPY_UNUSED if not is_deferred(n)], "scipy.optimize._optimize" in sys.modules)
     """)
     assert out == "[] True"
+
+
+def test_the_stand_in_pickles_patches_and_loads_once_under_threads():
+    """Pickled, a stand-in is its module (cloudpickle and pickle alike); an attribute written or
+    deleted through it lands on the real module (monkeypatch, mock.patch); eight threads reading
+    at once load the module once and all see the real attribute."""
+    out = _run("""
+        import pickle, sys, threading
+        import cloudpickle
+        from orchestrator.core.lazy import defer, is_deferred
+        import numpy as np
+        defer("numpy.testing")
+        import numpy.testing as npt
+        assert is_deferred("numpy.testing")
+        got = []
+        ts = [threading.Thread(target=lambda: got.append(npt.assert_equal)) for _ in range(8)]
+        [t.start() for t in ts]; [t.join() for t in ts]
+        real = sys.modules["numpy.testing"]
+        assert len(got) == 8 and all(g is real.assert_equal for g in got) and np.testing is real
+        assert pickle.loads(pickle.dumps(npt)) is real and pickle.loads(cloudpickle.dumps(npt)) is real
+        npt.patched_here = 1
+        assert real.patched_here == 1 and "patched_here" not in vars(npt)
+        del npt.patched_here
+        print(hasattr(real, "patched_here"))
+    """)
+    assert out == "False"

@@ -127,33 +127,37 @@ def test_serialized_state_replays_exactly_and_refuses_another_fmu(fmu_paths):
         shutil.rmtree(d, ignore_errors=True), shutil.rmtree(d2, ignore_errors=True)
 
 
-def test_sources_folder_builds_on_its_own_into_the_same_fmu(fmu_paths, tmp_path):
-    fmu = fmu_paths["ejector"]
+@pytest.mark.parametrize("role, model", [("ejector", "EjectorElasticWing"), ("store", "Store6DOF")])
+def test_sources_folder_builds_on_its_own_into_the_same_fmu(fmu_paths, tmp_path, role, model):
+    """sources/ built with the plain command of the shell's header (-O2) gives every output of the
+    shipped binary (built -O3 -fno-plt) to the bit, over 60 steps with moving inputs."""
+    fmu = fmu_paths[role]
     with zipfile.ZipFile(fmu) as zf:
         zf.extractall(tmp_path / "fmu")
     src = tmp_path / "fmu" / "sources"
-    so = tmp_path / "fmu" / "binaries" / "linux64" / "EjectorElasticWing.so"
+    so = tmp_path / "fmu" / "binaries" / "linux64" / f"{model}.so"
     so.unlink()
     # the command in the shell's header, in a folder holding nothing but sources/
     subprocess.run(["gcc", "-shared", "-fPIC", "-O2", "-std=c99", "-fvisibility=hidden", "-I.",
                     "fmi2_cs_shell.c", "-o", str(so), "-lm"], cwd=src, check=True, capture_output=True)
     md = read_model_description(str(fmu))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
+    inputs = [v.valueReference for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
+    outputs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
     results = []
     for d in (tmp_path / "fmu", extract(str(fmu))):
-        s = FMU2Slave(guid=md.guid, unzipDirectory=str(d), modelIdentifier="EjectorElasticWing", instanceName="x")
+        s = FMU2Slave(guid=md.guid, unzipDirectory=str(d), modelIdentifier=model, instanceName="x")
         s.instantiate()
         s.setupExperiment(startTime=0.0)
         s.enterInitializationMode()
         s.exitInitializationMode()
         row = []
-        for k in range(20):
-            s.setReal([vr["z_fwd"], vr["z_aft"]], [-0.002 * k, -0.0025 * k])
+        for k in range(60):  # the ejector's piston points coming down, the store's loads growing
+            s.setReal(inputs, [(-0.002 if role == "ejector" else 30.0) * k * (1 + 0.1 * i) for i in range(len(inputs))])
             s.doStep(0.001 * k, 0.001)
-            row += s.getReal([vr["F_fwd"], vr["impulse_aft"], vr["w"]])
+            row += s.getReal(outputs)
         s.freeInstance()
         results.append(row)
-    assert results[0] == results[1] and max(results[0]) > 0
+    assert results[0] == results[1] and max(abs(x) for x in results[0]) > 0
 
 
 def test_hoisted_parameter_expressions_give_the_same_bits():

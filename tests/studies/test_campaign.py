@@ -509,11 +509,41 @@ def test_a_chunk_of_records_comes_back_as_it_was_sent():
     recs = [{**task, "status": "ok", "summary": {"d_min_in": 5.809069160742305, "t": 1e-05, "z": -0.0,
                                                   "text": "line\nbreak \u00e9", "per_part": {"wing": 11.0324395846095}}},
             failed_record(task, "FMU error: a reason\nwith a newline")]
-    blob = encode_records(recs)
+    blob = encode_records([task, task], recs)
     assert isinstance(blob, bytes) and blob == b"".join(json_line(r) for r in recs)
     back = decode_records(blob)
     assert back == recs and math.copysign(1, back[0]["summary"]["z"]) == -1
-    assert decode_records(encode_records([])) == []
+    assert decode_records(encode_records([], [])) == []
+    assert decode_records(recs) == recs  # a worker of the version before sent the list itself
+
+
+def test_a_record_no_json_can_hold_fails_alone_and_odd_strings_come_back():
+    """A stand-in's record that JSON cannot hold (a set) becomes its task's failed record, not the
+    chunk's; a path of non-UTF-8 bytes (a lone surrogate) and an integer beyond 64 bits come back
+    exactly (json writes them, marked), and so does the store's copy."""
+    from orchestrator.studies.executors import decode_records, encode_records
+
+    tasks = [{"run_id": f"{i:064d}", "stage": "x", "label": "l", "point": "p", "condition": {}, "meta": {}}
+             for i in range(3)]
+    recs = [{**tasks[0], "status": "ok", "summary": {"path": "/data/caf\udce9/Store6DOF.fmu"}},
+            {**tasks[1], "status": "ok", "summary": {"odd": {1, 2}}},
+            {**tasks[2], "status": "ok", "summary": {"n": 2 ** 70 + 1}}]
+    back = decode_records(encode_records(tasks, recs))
+    assert back[0] == recs[0] and back[2] == recs[2] and type(back[2]["summary"]["n"]) is int
+    assert back[1]["run_id"] == tasks[1]["run_id"] and back[1]["status"] == "failed"
+    assert "cannot be written as JSON" in back[1]["reason"] and back[1]["retry"] is False
+
+
+def test_the_store_keeps_records_orjson_cannot_write(tmp_path):
+    odd = {"run_id": "ab" + "0" * 62, "status": "ok", "path": "caf\udce9", "n": 2 ** 70 + 1}
+    plain = {"run_id": "cd" + "0" * 62, "status": "ok", "x": 0.1}
+    with ResultStore(tmp_path) as store:
+        store.save(odd)
+        store.save(plain)
+    (tmp_path / "runs" / LOG_NAME).open("ab").write(json.dumps({**plain, "run_id": "ef" + "0" * 62, "path": "\udce9"}).encode() + b"\n")
+    got = _stored(tmp_path)
+    assert got[odd["run_id"]] == odd and got[plain["run_id"]] == plain
+    assert got["ef" + "0" * 62]["path"] == "\udce9"  # a line json.dumps wrote before, with its escape
 
 
 def _ok(case_ref, task):
