@@ -452,23 +452,25 @@ class LocalPoolExecutor:
                         requeue.append(t)
                     pending.extendleft(reversed(requeue))
         except BaseException:
-            # Ctrl-C or the consumer gave up: let the runs in flight finish (a
-            # worker ignores SIGINT and finishes its chunk, at most MAX_CHUNK
-            # releases, in well under a second), hand back those that finished,
-            # then stop the pool.
-            pool, self._pool = self._pool, None
-            if pool is not None:
-                pool.shutdown(wait=True, cancel_futures=True)
-            self.salvaged = list(ready)  # finished, not handed back (a chunk's later records)
-            seen = {r.get("run_id") for r in self.salvaged}
-            for fut in inflight:
-                if fut.done() and not fut.cancelled() and fut.exception() is None:
-                    try:
-                        recs = decode_records(fut.result())
-                    except Exception:  # not readable: those releases run again on resume
-                        continue
-                    self.salvaged += [r for r in recs if r.get("run_id") not in seen]
+            self._stop_and_salvage(ready, inflight)
             raise
+
+    def _stop_and_salvage(self, ready: deque, inflight: dict) -> None:
+        """Ctrl-C or the consumer gave up: let the runs in flight finish (a worker ignores SIGINT
+        and finishes its chunk, at most MAX_CHUNK releases, in well under a second), keep those
+        that finished in ``salvaged``, then stop the pool."""
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+        self.salvaged = list(ready)  # finished, not handed back (a chunk's later records)
+        seen = {r.get("run_id") for r in self.salvaged}
+        for fut in inflight:
+            if fut.done() and not fut.cancelled() and fut.exception() is None:
+                try:
+                    recs = decode_records(fut.result())
+                except Exception:  # not readable: those releases run again on resume
+                    continue
+                self.salvaged += [r for r in recs if r.get("run_id") not in seen]
 
     def close(self):
         self._join_starter()
