@@ -402,6 +402,32 @@ def _profiler_callbacks(dask_worker):
     return sorted(n for n in dask_worker.periodic_callbacks if n.startswith("profile"))
 
 
+def _housekeeping_ms(dask_worker):
+    from orchestrator.studies.dask_preload import HOUSEKEEPING_MS
+
+    pcs = dask_worker.periodic_callbacks
+    return {n: (pcs[n].callback_time, pcs[n].is_running()) for n in HOUSEKEEPING_MS if n in pcs}
+
+
+def test_dask_preload_spaces_out_the_housekeeping_and_never_shortens_it():
+    """dask_setup raises each HOUSEKEEPING_MS callback to its interval, keeps a longer one a
+    deployment configured, leaves a stopped one stopped and drops the profiler's."""
+    from types import SimpleNamespace
+
+    from tornado.ioloop import PeriodicCallback
+
+    from orchestrator.studies.dask_preload import HOUSEKEEPING_MS, dask_setup
+
+    pcs = {"tick": PeriodicCallback(lambda: None, 20), "memory_monitor": PeriodicCallback(lambda: None, 5000),
+           "profile": PeriodicCallback(lambda: None, 10), "heartbeat": PeriodicCallback(lambda: None, 1000)}
+    dask_setup(SimpleNamespace(periodic_callbacks=pcs))
+    assert set(pcs) == {"tick", "memory_monitor", "heartbeat"}  # the profiler's dropped, "monitor" absent: fine
+    assert pcs["tick"].callback_time == HOUSEKEEPING_MS["tick"] == 500
+    assert pcs["memory_monitor"].callback_time == 5000  # longer already: kept
+    assert pcs["heartbeat"].callback_time == 1000  # not housekeeping: untouched
+    assert not any(pc.is_running() for pc in pcs.values())  # none started that was not running
+
+
 def test_dask_cluster_gives_the_bit_identical_table(small_case, reference, tmp_path):
     """With the workers' preload (studies/dask_preload.py: the release path imported at their start,
     Dask's profiler off; tests/studies/test_probabilistic_studies.py runs a cluster without it)."""
@@ -413,6 +439,9 @@ def test_dask_cluster_gives_the_bit_identical_table(small_case, reference, tmp_p
         with Client(cluster) as client:
             assert set(client.run(_release_path_imported).values()) == {True}  # before any task
             assert list(client.run(_profiler_callbacks).values()) == [[], []]  # the profiler off
+            # the housekeeping spaced out, still running (memory_monitor: LocalCluster sets a memory limit)
+            for got in client.run(_housekeeping_ms).values():
+                assert got == {"tick": (500, True), "memory_monitor": (500, True), "monitor": (2000, True)}
         # as from the command line: --scheduler ADDRESS (run_campaign makes the executor)
         res = run_campaign(small_case, tmp_path / "dask", scheduler=cluster.scheduler_address, envelope=ENVELOPE,
                            simulation=SIMULATION, progress=False, histories=0)
