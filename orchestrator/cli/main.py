@@ -17,7 +17,7 @@ import sys
 import threading
 
 from ..core import provenance
-from ..core.errors import EXIT_CODES, EXIT_SIMULATION, EXIT_USAGE, InputError, SimulationError
+from ..core.errors import EXIT_CODES, EXIT_PIPE, EXIT_SIMULATION, EXIT_USAGE, InputError, SimulationError
 from .args import DEFAULT_CASE, ROOT, add_case_arg, add_condition_args, add_fmu_args
 from .log import add_verbosity_args, configure, level_from_args
 
@@ -371,7 +371,14 @@ def console_main() -> None:
     still running that is not a daemon (none of the project's commands leaves one) the normal exit
     waits for it; daemon threads (tqdm's monitor, which every progress bar starts) do not hold a
     normal exit either."""
-    code = main()
+    try:
+        code = main()
+        sys.stdout.flush()  # a closed pipe shows here at the latest, not in the exit's own flush
+    except BrokenPipeError:
+        # the output's reader went away (``| head``): no traceback; whatever the command wrote
+        # is complete (atomic files), the rest of its output goes nowhere
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = EXIT_PIPE
     if threads_to_wait_for():
         sys.exit(code)
     atexit._run_exitfuncs()  # what the interpreter would run first at exit (CPython's atexit)

@@ -15,6 +15,9 @@ Exit codes of every command (README, ``storesep --help``):
     3  a simulation could not be completed (SimulationError)
     4  inconclusive: the release ended before its minimum distance was bracketed, so
        no verdict can be given
+  141  the reader of the standard output went away (``| head``); what was written is complete
+       (files are written atomically), the rest of the output is dropped without a traceback
+       (the code a shell gives a tool stopped by SIGPIPE)
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ EXIT_FAIL = 1
 EXIT_USAGE = 2
 EXIT_SIMULATION = 3
 EXIT_INCONCLUSIVE = 4
+EXIT_PIPE = 141
 
 EXIT_CODES = {
     EXIT_PASS: "pass (campaigns and studies: every release ran)",
@@ -31,6 +35,7 @@ EXIT_CODES = {
     EXIT_USAGE: "bad input or usage; nothing written",
     EXIT_SIMULATION: "a simulation could not be completed (FMU error, blow-up)",
     EXIT_INCONCLUSIVE: "inconclusive: the release ended before its minimum distance was bracketed",
+    EXIT_PIPE: "the reader of the output closed it (e.g. | head); files written are complete",
 }
 
 

@@ -152,3 +152,23 @@ def test_the_console_exit_waits_for_a_thread_only_when_a_normal_exit_would():
         daemon.join()
         other.join()
     assert other not in threads_to_wait_for()
+
+
+@pytest.mark.parametrize("args", [["--version"], ["run", "cases/f16_spice", "--no-report", "--out", "{tmp}/run"]])
+def test_a_closed_output_pipe_ends_the_command_quietly_with_141(args, tmp_path, fmu_paths):
+    """``storesep ... | head``: the reader gone before the first line; no traceback, the documented
+    code 141, and what the command writes is complete (the run folder)."""
+    import os
+
+    from orchestrator.core.errors import EXIT_CODES, EXIT_PIPE
+
+    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    p = subprocess.Popen([sys.executable, "-m", "orchestrator", *args], cwd=ROOT, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    p.stdout.close()  # the only reader: the command's first line to stdout finds the pipe closed
+    err = p.stderr.read().decode()
+    p.wait(timeout=120)
+    assert p.returncode == EXIT_PIPE == 141 and EXIT_PIPE in EXIT_CODES
+    assert "Traceback" not in err and "BrokenPipe" not in err
+    if args[0] == "run":
+        assert (tmp_path / "run" / "summary.json").is_file()
