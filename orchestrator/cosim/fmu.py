@@ -408,10 +408,13 @@ class FMUInstance:
             shutil.rmtree(self._tmp, ignore_errors=True)
             sys.path[:] = [p for p in sys.path if not str(p).startswith(self._tmp)]
 
+    # on the class: late in the interpreter's teardown a module's globals are None, ``sys`` too
+    _is_finalizing = staticmethod(sys.is_finalizing)
+
     def __del__(self):  # pragma: no cover - depends on when the instance is dropped
-        if sys.is_finalizing():
-            return  # never call into an FMU while the interpreter finalises (atexit closed the rest)
         try:
+            if self._is_finalizing():
+                return  # never call into an FMU while the interpreter finalises (atexit closed the rest)
             self.close()
         except Exception:
             pass
