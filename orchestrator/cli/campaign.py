@@ -136,6 +136,7 @@ def cmd_campaign(args) -> int:
             from ..reports.campaign import write_campaign_report
 
             res.report = write_campaign_report(res)
+        advice = executor.notes() if hasattr(executor, "notes") else []  # before close (its tasks' results)
     except InputError as err:
         return error(err)
     except KeyboardInterrupt:
@@ -145,7 +146,10 @@ def cmd_campaign(args) -> int:
     finally:
         if executor is not None:
             executor.close()
-    return _print_campaign(res)
+    code = _print_campaign(res)
+    for note in advice:
+        print(f"  note: {note}")
+    return code
 
 
 def _parse_groups(items):

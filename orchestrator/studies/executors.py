@@ -34,6 +34,7 @@ import os
 import select
 import signal
 import socket
+import sys
 import threading
 import time
 from collections import deque
@@ -241,6 +242,16 @@ def _warm_worker(case_ref: CaseRef, warm=None):
 
 def _noop():
     return os.getpid()
+
+
+DASK_PRELOAD = "orchestrator.studies.dask_preload"
+
+
+def _warm_dask_worker(case_ref: CaseRef, warm=None) -> dict:
+    """``_warm_worker`` on a Dask worker, and whether that worker was started with the project's
+    preload (DASK_PRELOAD, imported by Dask before the worker's first task)."""
+    preloaded = DASK_PRELOAD in sys.modules
+    return {"pid": _warm_worker(case_ref, warm), "preloaded": preloaded}
 
 
 # -- executors ----------------------------------------------------------------------
@@ -511,8 +522,27 @@ class DaskExecutor:
         Never raises there (_warm_worker); a worker that joins later loads the case at its first
         task."""
         for addr in self.client.scheduler_info().get("workers", {}):
-            self._warming.append(self.client.submit(_warm_worker, case_ref, warm, workers=[addr],
+            self._warming.append(self.client.submit(_warm_dask_worker, case_ref, warm, workers=[addr],
                                                     allow_other_workers=False, pure=False))
+
+    def notes(self) -> list[str]:
+        """What the user can do about the workers, from start's tasks that have finished (before
+        ``close``): workers started without the project's preload imported the release path
+        inside the campaign and ran Dask's profiler and housekeeping at their defaults."""
+        fresh = set()
+        for fut in self._warming:
+            try:
+                r = fut.result() if fut.done() else None  # done: no wait
+            except Exception:
+                continue
+            if isinstance(r, dict) and not r.get("preloaded"):
+                fresh.add(r.get("pid"))
+        if not fresh:
+            return []
+        return [f"{len(fresh)} Dask worker(s) were started without the project's preload: each imported the "
+                f"release path inside this campaign (about 0.5 s) and ran its releases with Dask's profiler "
+                f"and housekeeping at their defaults (about 5 % slower, measured); start them with "
+                f"`dask worker {self.address} --nthreads 1 --preload {DASK_PRELOAD}` (studies/dask_preload.py)"]
 
     def chunk_size(self, n: int) -> int:
         """Releases per Dask task: a scheduler round trip costs about a release, so releases go

@@ -453,6 +453,30 @@ def test_dask_cluster_gives_the_bit_identical_table(small_case, reference, tmp_p
     _assert_same_table(tmp_path / "dask", reference)
 
 
+def test_dask_workers_without_the_preload_get_a_note_saying_how_to_start_them(small_case):
+    """Fresh workers (no --preload) are named in the executor's notes, with the command that
+    starts them preloaded; preloaded ones are not.  Nothing changes in what they run."""
+    from distributed import Client, LocalCluster
+
+    from orchestrator.studies.executors import DASK_PRELOAD, DaskExecutor
+
+    env = {"PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    ref = CaseRef.make(small_case, SIMULATION, None, None)
+    notes = {}
+    for name, preload in (("fresh", []), ("preloaded", [DASK_PRELOAD])):
+        with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None, env=env,
+                          preload=preload) as cluster, Client(cluster) as client:
+            ex = DaskExecutor(client)
+            ex.start(ref)
+            client.gather(ex._warming)  # what a campaign's first releases wait for anyway
+            notes[name] = ex.notes()
+            ex.close()
+            assert ex.notes() == []  # after close: nothing to say, no error
+    assert notes["preloaded"] == []
+    assert len(notes["fresh"]) == 1 and "1 Dask worker(s)" in notes["fresh"][0]
+    assert f"--preload {DASK_PRELOAD}" in notes["fresh"][0]
+
+
 def test_dask_closing_the_stream_mid_chunk_hands_back_the_rest_of_that_chunk(small_case, reference):
     """On Dask too, a consumer that stops after the first record of a chunk (Ctrl-C, a store
     error) finds the chunk's other records in ``salvaged``: its future is released before its
