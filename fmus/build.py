@@ -479,6 +479,35 @@ def built_from(fmu_path: Path, h: str) -> bool:
     return f'guid="{{{uuid.UUID(h[:32])}}}"' in md
 
 
+# casadi's fmax/fmin as it writes them (casadi 3.6), and what replaces the libm call: the same
+# result to the bit for every pair of doubles, NaN and signed zeros included (glibc's fmax is
+# "x >= y ? x : y" when both are numbers, the first of two equal ones, so fmax(-0, +0) is -0, and
+# the other argument when one is NaN; tests/fmus compares the two over special values), but
+# inlined by gcc without -ffast-math, which keeps a call.
+# The generated ODE of the ejector calls them about 140 times an evaluation (the clamped
+# segments of its force curves): a whole release 0.86 of its time, measured, d_min to the bit.
+CASADI_MIN_MAX = {
+    "  return fmax(x, y);\n": "  return (x >= y || y != y) ? x : y;  /* fmax(x, y) to the bit, inlined */\n",
+    "  return fmin(x, y);\n": "  return (x <= y || y != y) ? x : y;  /* fmin(x, y) to the bit, inlined */\n",
+}
+
+
+def inline_min_max(c_path: Path, mo_path: Path, model: str) -> None:
+    """Replace the libm calls in casadi's fmax/fmin of a generated file (CASADI_MIN_MAX says
+    why); a file without them is left as it is; one whose definitions are not casadi's known
+    form is refused (a casadi upgrade: review the replacement)."""
+    src = c_path.read_text()
+    for name in ("casadi_fmax", "casadi_fmin"):
+        if f"casadi_real {name}(casadi_real x, casadi_real y) {{" not in src:
+            continue
+        call = f"  return {name[len('casadi_'):]}(x, y);\n"
+        if src.count(call) != 1:
+            raise ModelicaBuildError(f"{mo_path}: model {model}: casadi's {name} is not in the form fmus/build.py "
+                                     f"knows (CASADI_MIN_MAX); review the inlined min/max for this casadi version")
+        src = src.replace(call, CASADI_MIN_MAX[call])
+    c_path.write_text(src)
+
+
 def build_fmu(mo_path: Path, out_dir: Path = FMU_DIR, force: bool = False, quiet: bool = False) -> Path:
     """Build one FMU; returns its path.  Skips the work when up to date."""
 
@@ -512,6 +541,7 @@ def build_fmu(mo_path: Path, out_dir: Path = FMU_DIR, force: bool = False, quiet
         cg.generate()
     finally:
         os.chdir(cwd)
+    inline_min_max(src_dir / "model_fns.c", mo_path, model)
     write_config(flat, guid, src_dir / "model_config.h", fns.n)
     shutil.copy(SHELL_DIR / "fmi2_cs_shell.c", src_dir / "fmi2_cs_shell.c")
     for header in FMI2_HEADERS:
@@ -521,9 +551,10 @@ def build_fmu(mo_path: Path, out_dir: Path = FMU_DIR, force: bool = False, quiet
     validate_description(work, model)
 
     so = bin_dir / f"{model}.so"
-    # -O3 -fno-plt: the generated ODE calls libm's fmax/fmin a hundred times an evaluation, through
-    # the PLT at -O2; 2-3 % of a whole release, measured, with the same d_min to the bit (no
-    # -ffast-math, and -std=c99 keeps -ffp-contract=off: IEEE arithmetic, no fused multiply-adds).
+    # -O3 -fno-plt: 2-3 % of a whole release against -O2 when the generated ODE still called libm's
+    # fmax/fmin through the PLT (now inlined, inline_min_max), measured, with the same d_min to the
+    # bit (no -ffast-math, and -std=c99 keeps -ffp-contract=off: IEEE arithmetic, no fused
+    # multiply-adds).
     cmd = [
         "gcc", "-shared", "-fPIC", "-O3", "-fno-plt", "-fvisibility=hidden", "-std=c99", "-D_POSIX_C_SOURCE=200809L",
         "-Wall", "-Wno-unused-variable", "-Wno-unused-function", "-Wno-maybe-uninitialized",

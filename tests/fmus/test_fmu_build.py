@@ -198,3 +198,65 @@ def test_input_derivatives_extrapolate_inputs_linearly(ejector_fmu):
     e_fwd, i_fwd = ejector_fmu.get(["e_fwd", "impulse_fwd"])
     assert e_fwd == pytest.approx(0.02, rel=1e-12)
     assert i_fwd == pytest.approx(10676.0 * 0.01, rel=1e-9)  # constant curve, stroke not reached
+
+
+# -- casadi's fmax/fmin inlined (fmus/build.py CASADI_MIN_MAX) ------------------------------------
+
+_MIN_MAX_CHECK = r"""
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+static double tmax(double x, double y) { %(max)s }
+static double tmin(double x, double y) { %(min)s }
+static uint64_t bits(double d) { uint64_t u; memcpy(&u, &d, 8); return u; }
+int main(void) {
+  volatile double v[] = {0.0, -0.0, 1.0, -1.0, 0.5, 1e-300, -1e-300, 5e-324, -5e-324, 1.7976931348623157e308,
+                         INFINITY, -INFINITY, NAN, -NAN};
+  int n = sizeof v / sizeof *v, bad = 0;
+  for (int i = 0; i < n; i++)
+    for (int j = 0; j < n; j++) {
+      double a = fmax(v[i], v[j]), b = tmax(v[i], v[j]), c = fmin(v[i], v[j]), d = tmin(v[i], v[j]);
+      bad += bits(a) != bits(b) && !(isnan(a) && isnan(b));
+      bad += bits(c) != bits(d) && !(isnan(c) && isnan(d));
+    }
+  printf("%%d\n", bad);
+  return 0;
+}
+"""
+
+
+def test_the_inlined_min_max_give_libm_fmax_fmin_to_the_bit(tmp_path):
+    """Every pair of special doubles (signed zeros, subnormals, infinities, NaN): the replacement
+    gives libm's result bit for bit (any NaN for a NaN), compiled with the FMUs' own flags."""
+    import subprocess
+
+    from fmus.build import CASADI_MIN_MAX
+
+    (mx, mn) = (CASADI_MIN_MAX["  return fmax(x, y);\n"], CASADI_MIN_MAX["  return fmin(x, y);\n"])
+    c = tmp_path / "check.c"
+    c.write_text(_MIN_MAX_CHECK % {"max": mx.strip(), "min": mn.strip()})
+    exe = tmp_path / "check"
+    subprocess.run(["gcc", "-O3", "-fno-plt", "-std=c99", str(c), "-o", str(exe), "-lm"], check=True)
+    assert subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.strip() == "0"
+
+
+def test_the_shipped_fmus_call_no_libm_fmax_or_fmin(fmu_paths):
+    for role in ("store", "ejector"):
+        with zipfile.ZipFile(fmu_paths[role]) as zf:
+            src = zf.read("sources/model_fns.c").decode()
+        assert "return fmax(x, y);" not in src and "return fmin(x, y);" not in src
+        assert src.count("to the bit, inlined") == 2
+
+
+def test_inline_min_max_refuses_an_unknown_casadi_form_and_leaves_a_file_without_them(tmp_path):
+    from fmus.build import inline_min_max
+
+    plain = tmp_path / "plain.c"
+    plain.write_text("double f(double x) { return x; }\n")
+    inline_min_max(plain, tmp_path / "M.mo", "M")
+    assert plain.read_text() == "double f(double x) { return x; }\n"
+    odd = tmp_path / "odd.c"
+    odd.write_text("casadi_real casadi_fmax(casadi_real x, casadi_real y) {\n  return __builtin_fmax(x, y);\n}\n")
+    with pytest.raises(ModelicaBuildError, match="casadi_fmax is not in the form"):
+        inline_min_max(odd, tmp_path / "M.mo", "M")
