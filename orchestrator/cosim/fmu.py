@@ -408,13 +408,14 @@ class FMUInstance:
             shutil.rmtree(self._tmp, ignore_errors=True)
             sys.path[:] = [p for p in sys.path if not str(p).startswith(self._tmp)]
 
-    # on the class: late in the interpreter's teardown a module's globals are None, ``sys`` too
-    _is_finalizing = staticmethod(sys.is_finalizing)
-
     def __del__(self):  # pragma: no cover - depends on when the instance is dropped
         try:
-            if self._is_finalizing():
-                return  # never call into an FMU while the interpreter finalises (atexit closed the rest)
+            finalizing = sys.is_finalizing()
+        except AttributeError:  # sys is None: this module's globals are gone, late in the teardown
+            return
+        if finalizing:
+            return  # never call into an FMU while the interpreter finalises (atexit closed the rest)
+        try:
             self.close()
         except Exception:
             pass
