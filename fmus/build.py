@@ -479,32 +479,44 @@ def built_from(fmu_path: Path, h: str) -> bool:
     return f'guid="{{{uuid.UUID(h[:32])}}}"' in md
 
 
-# casadi's fmax/fmin as it writes them (casadi 3.6), and what replaces the libm call: the same
-# result to the bit for every pair of doubles, NaN and signed zeros included (glibc's fmax is
-# "x >= y ? x : y" when both are numbers, the first of two equal ones, so fmax(-0, +0) is -0, and
-# the other argument when one is NaN; tests/fmus compares the two over special values), but
-# inlined by gcc without -ffast-math, which keeps a call.
-# The generated ODE of the ejector calls them about 140 times an evaluation (the clamped
-# segments of its force curves): a whole release 0.86 of its time, measured, d_min to the bit.
+# casadi's fmax/fmin as it writes them (casadi 3.6), and what replaces the libm call: glibc's
+# result to the bit for every pair of doubles but signalling NaNs (which no arithmetic makes).
+# glibc's x86-64 fmax is "maxsd" after a quiet compare: the second argument when the two are
+# equal, so fmax(+0, -0) is -0 and fmax(-0, +0) is +0, and the other argument when one is a NaN;
+# fmin likewise; isgreater/isless are its quiet compares (no FE_INVALID on a NaN).  tests/fmus
+# compares them bit for bit against libm called through a pointer (a direct call is a builtin
+# gcc may fold or swap).  gcc inlines them without -ffast-math; the libm call it must keep.  The
+# generated ODE of the ejector calls them about 140 times an evaluation (the clamped segments of
+# its force curves): a whole release 0.846 of its time, measured, d_min to the bit.
 CASADI_MIN_MAX = {
-    "  return fmax(x, y);\n": "  return (x >= y || y != y) ? x : y;  /* fmax(x, y) to the bit, inlined */\n",
-    "  return fmin(x, y);\n": "  return (x <= y || y != y) ? x : y;  /* fmin(x, y) to the bit, inlined */\n",
+    "  return fmax(x, y);\n": "  return (isgreater(x, y) || isnan(y)) ? x : y;  /* fmax(x, y) to the bit, inlined */\n",
+    "  return fmin(x, y);\n": "  return (isless(x, y) || isnan(y)) ? x : y;  /* fmin(x, y) to the bit, inlined */\n",
 }
 
 
 def inline_min_max(c_path: Path, mo_path: Path, model: str) -> None:
     """Replace the libm calls in casadi's fmax/fmin of a generated file (CASADI_MIN_MAX says
-    why); a file without them is left as it is; one whose definitions are not casadi's known
-    form is refused (a casadi upgrade: review the replacement)."""
+    why).  A file that neither defines nor calls them is left as it is; one that calls them in
+    another form than casadi's known one, or still calls libm's after the replacement, is
+    refused (a casadi upgrade: review the replacement)."""
     src = c_path.read_text()
+
+    def refuse(name):
+        raise ModelicaBuildError(f"{mo_path}: model {model}: casadi's {name} is not in the form fmus/build.py "
+                                 f"knows (CASADI_MIN_MAX); review the inlined min/max for this casadi version")
+
     for name in ("casadi_fmax", "casadi_fmin"):
-        if f"casadi_real {name}(casadi_real x, casadi_real y) {{" not in src:
+        defined = f"casadi_real {name}(casadi_real x, casadi_real y) {{" in src
+        if not defined:
+            if f"{name}(" in src:
+                refuse(name)  # called, but defined in a form not known here
             continue
         call = f"  return {name[len('casadi_'):]}(x, y);\n"
         if src.count(call) != 1:
-            raise ModelicaBuildError(f"{mo_path}: model {model}: casadi's {name} is not in the form fmus/build.py "
-                                     f"knows (CASADI_MIN_MAX); review the inlined min/max for this casadi version")
+            refuse(name)
         src = src.replace(call, CASADI_MIN_MAX[call])
+    if "return fmax(" in src or "return fmin(" in src:
+        refuse("fmax/fmin")
     c_path.write_text(src)
 
 

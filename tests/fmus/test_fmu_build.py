@@ -210,15 +210,18 @@ _MIN_MAX_CHECK = r"""
 static double tmax(double x, double y) { %(max)s }
 static double tmin(double x, double y) { %(min)s }
 static uint64_t bits(double d) { uint64_t u; memcpy(&u, &d, 8); return u; }
+static double from(uint64_t u) { double d; memcpy(&d, &u, 8); return d; }
 int main(void) {
-  volatile double v[] = {0.0, -0.0, 1.0, -1.0, 0.5, 1e-300, -1e-300, 5e-324, -5e-324, 1.7976931348623157e308,
-                         INFINITY, -INFINITY, NAN, -NAN};
+  /* libm through pointers: a direct fmax is a builtin gcc may fold, or call with swapped operands */
+  double (*volatile lmax)(double, double) = fmax;
+  double (*volatile lmin)(double, double) = fmin;
+  double v[] = {0.0, -0.0, 1.0, -1.0, 0.5, 1e-300, -1e-300, 5e-324, -5e-324, 1.7976931348623157e308,
+                INFINITY, -INFINITY, NAN, -NAN, from(0x7ff8000000000123ull), from(0xfff8000000000456ull)};
   int n = sizeof v / sizeof *v, bad = 0;
   for (int i = 0; i < n; i++)
-    for (int j = 0; j < n; j++) {
-      double a = fmax(v[i], v[j]), b = tmax(v[i], v[j]), c = fmin(v[i], v[j]), d = tmin(v[i], v[j]);
-      bad += bits(a) != bits(b) && !(isnan(a) && isnan(b));
-      bad += bits(c) != bits(d) && !(isnan(c) && isnan(d));
+    for (int j = 0; j < n; j++) {  /* every bit, NaN payloads and signs included */
+      bad += bits(lmax(v[i], v[j])) != bits(tmax(v[i], v[j]));
+      bad += bits(lmin(v[i], v[j])) != bits(tmin(v[i], v[j]));
     }
   printf("%%d\n", bad);
   return 0;
@@ -227,8 +230,9 @@ int main(void) {
 
 
 def test_the_inlined_min_max_give_libm_fmax_fmin_to_the_bit(tmp_path):
-    """Every pair of special doubles (signed zeros, subnormals, infinities, NaN): the replacement
-    gives libm's result bit for bit (any NaN for a NaN), compiled with the FMUs' own flags."""
+    """Every pair of special doubles (signed zeros in both orders, subnormals, infinities, quiet
+    NaNs of both signs and other payloads): the replacement gives libm's result bit for bit,
+    compiled with the FMUs' own flags."""
     import subprocess
 
     from fmus.build import CASADI_MIN_MAX
@@ -260,3 +264,8 @@ def test_inline_min_max_refuses_an_unknown_casadi_form_and_leaves_a_file_without
     odd.write_text("casadi_real casadi_fmax(casadi_real x, casadi_real y) {\n  return __builtin_fmax(x, y);\n}\n")
     with pytest.raises(ModelicaBuildError, match="casadi_fmax is not in the form"):
         inline_min_max(odd, tmp_path / "M.mo", "M")
+    other = tmp_path / "other.c"  # called, but defined in another form (a casadi upgrade): not left slow
+    other.write_text("static double casadi_fmin(double a, double b) { return fmin(a, b); }\n"
+                     "double g(double x) { return casadi_fmin(x, 1.0); }\n")
+    with pytest.raises(ModelicaBuildError, match="casadi_fmin is not in the form"):
+        inline_min_max(other, tmp_path / "M.mo", "M")
