@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from ..core.errors import EXIT_PASS, EXIT_SIMULATION, InputError
 from ..core.lazy import defer
 from ..core.threads import single_threaded_numerics
+from .log import to_stderr
 
 # The rest (numpy, the case loader, the studies, pandas) is imported in the commands, after
 # cmd_campaign has started the pool: the workers' imports then overlap this process's.
@@ -140,8 +140,8 @@ def cmd_campaign(args) -> int:
     except InputError as err:
         return error(err)
     except KeyboardInterrupt:
-        print(f"\ninterrupted: every finished release is stored in {Path(args.out) / 'runs'}; run the same command "
-              f"again to resume", file=sys.stderr, flush=True)
+        to_stderr(f"\ninterrupted: every finished release is stored in {Path(args.out) / 'runs'}; run the same "
+                  f"command again to resume", flush=True)
         return 130
     finally:
         if executor is not None:

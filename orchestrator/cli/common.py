@@ -5,7 +5,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import sys
 import time
 from pathlib import Path
 
@@ -14,11 +13,12 @@ from ..case.schema import Condition
 from ..core.errors import EXIT_FAIL, EXIT_INCONCLUSIVE, EXIT_PASS, EXIT_SIMULATION, InputError
 from ..core.units import metres_from_inches
 from .args import DEFAULT_CASE, ROOT, add_case_arg, add_condition_args, add_fmu_args  # noqa: F401 (re-exported)
+from .log import to_stderr
 
 
 def error(msg) -> int:
     """Print a named error (no traceback) and return the usage/bad-input exit code."""
-    print(f"error: {msg}", file=sys.stderr)
+    to_stderr(f"error: {msg}")
     return 2
 
 

@@ -102,3 +102,12 @@ def configure(level: int = logging.INFO):
         logger.setLevel(old_level)
 
     return restore
+
+
+def to_stderr(msg: str, flush: bool = False) -> None:
+    """``msg`` on the standard error; nothing when that stream is closed (``2>&1 | head``): a
+    message that cannot be shown must not change the command's exit code."""
+    try:
+        print(msg, file=sys.stderr, flush=flush)
+    except (BrokenPipeError, ValueError):
+        pass

@@ -19,7 +19,7 @@ import threading
 from ..core import provenance
 from ..core.errors import EXIT_CODES, EXIT_PIPE, EXIT_SIMULATION, EXIT_USAGE, InputError, SimulationError
 from .args import DEFAULT_CASE, ROOT, add_case_arg, add_condition_args, add_fmu_args
-from .log import add_verbosity_args, configure, level_from_args
+from .log import add_verbosity_args, configure, level_from_args, to_stderr
 
 
 # -- dispatch: the command modules are imported when chosen (start-up time) --------------
@@ -345,10 +345,10 @@ def main(argv=None) -> int:
     try:
         return args.func(args)
     except InputError as err:  # bad input: named, never a traceback
-        print(f"error: {err}", file=sys.stderr)
+        to_stderr(f"error: {err}")
         return EXIT_USAGE
     except SimulationError as err:
-        print(f"error: the simulation could not be completed: {err}", file=sys.stderr)
+        to_stderr(f"error: the simulation could not be completed: {err}")
         return EXIT_SIMULATION
     finally:
         restore_logging()
@@ -358,6 +358,27 @@ def main(argv=None) -> int:
 def threads_to_wait_for() -> list:
     """The threads a normal exit would wait for: alive, not daemons, not the main one."""
     return [t for t in threading.enumerate() if t.is_alive() and not t.daemon and t is not threading.main_thread()]
+
+
+def _main_through_a_closed_pipe():
+    """(main's code, whether its output was cut): a print that finds the standard output's reader
+    gone (``storesep ... | head``) ends the command without a traceback, there or at the final
+    flush (a buffered stdout fails only then); the rest of the output goes to /dev/null.
+    argparse's exits (--help, --version, usage) are caught too, so that theirs are flushed here.
+    What the command wrote to files is complete (they are written atomically)."""
+    cut = False
+    try:
+        code = main()
+    except SystemExit as exc:
+        code = exc.code
+    except BrokenPipeError:  # in the middle of the command's output: its code is not known
+        code, cut = None, True
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        cut = True
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    return code, cut
 
 
 def console_main() -> None:
@@ -371,14 +392,9 @@ def console_main() -> None:
     still running that is not a daemon (none of the project's commands leaves one) the normal exit
     waits for it; daemon threads (tqdm's monitor, which every progress bar starts) do not hold a
     normal exit either."""
-    try:
-        code = main()
-        sys.stdout.flush()  # a closed pipe shows here at the latest, not in the exit's own flush
-    except BrokenPipeError:
-        # the output's reader went away (``| head``): no traceback; whatever the command wrote
-        # is complete (atomic files), the rest of its output goes nowhere
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        code = EXIT_PIPE
+    code, cut = _main_through_a_closed_pipe()
+    if cut:  # the output's reader went away (``| head``): the code main gave, unless it gave none or 0
+        code = code if isinstance(code, int) and code != 0 else EXIT_PIPE
     if threads_to_wait_for():
         sys.exit(code)
     atexit._run_exitfuncs()  # what the interpreter would run first at exit (CPython's atexit)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from ..case.loader import CaseError, load_case
@@ -11,6 +10,7 @@ from ..studies.executors import SerialExecutor
 from ..studies.probabilistic import run_boundary_study, run_montecarlo_study
 from ..studies.tolerance_distributions import parse_shifts
 from .common import condition_from_args
+from .log import to_stderr
 
 
 def _base_changes(args, swept=()) -> dict:
@@ -31,8 +31,8 @@ def _simulation(args) -> dict | None:
 
 
 def _interrupted(out) -> int:
-    print(f"\ninterrupted: every finished release is stored in {Path(out) / 'runs'}; run the same command again "
-          f"to resume", file=sys.stderr, flush=True)
+    to_stderr(f"\ninterrupted: every finished release is stored in {Path(out) / 'runs'}; run the same command "
+              f"again to resume", flush=True)
     return 130
 
 

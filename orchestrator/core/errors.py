@@ -15,9 +15,11 @@ Exit codes of every command (README, ``storesep --help``):
     3  a simulation could not be completed (SimulationError)
     4  inconclusive: the release ended before its minimum distance was bracketed, so
        no verdict can be given
-  141  the reader of the standard output went away (``| head``); what was written is complete
-       (files are written atomically), the rest of the output is dropped without a traceback
-       (the code a shell gives a tool stopped by SIGPIPE)
+  141  the reader of the standard output went away (``| head``) and the command had no other
+       code to give (it was cut in the middle of its output, or it passed): what was written is
+       complete (files are written atomically), the rest of the output is dropped without a
+       traceback (the code a shell gives a tool stopped by SIGPIPE).  A fail, a failed
+       simulation or bad input keeps its own code; a closed standard error changes no code
 """
 
 from __future__ import annotations

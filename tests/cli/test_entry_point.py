@@ -154,21 +154,45 @@ def test_the_console_exit_waits_for_a_thread_only_when_a_normal_exit_would():
     assert other not in threads_to_wait_for()
 
 
-@pytest.mark.parametrize("args", [["--version"], ["run", "cases/f16_spice", "--no-report", "--out", "{tmp}/run"]])
-def test_a_closed_output_pipe_ends_the_command_quietly_with_141(args, tmp_path, fmu_paths):
+_RUN = ["run", "cases/f16_spice", "--no-report", "--out", "{tmp}/run"]
+
+
+# an unbuffered --help is not here: argparse's own print ignores the error (OSError) and exits 0
+@pytest.mark.parametrize("args, buffered", [(["--version"], True), (["--version"], False), (["--help"], True),
+                                            (_RUN, True), (_RUN, False)])
+def test_a_closed_output_pipe_ends_the_command_quietly_with_141(args, buffered, tmp_path, fmu_paths):
     """``storesep ... | head``: the reader gone before the first line; no traceback, the documented
-    code 141, and what the command writes is complete (the run folder)."""
+    code 141, and what the command writes is complete (the run folder).  A buffered stdout (the
+    default when it is a pipe) fails only at the last flush, an unbuffered one at the first print;
+    argparse's own exits (--help, --version) too."""
     import os
 
     from orchestrator.core.errors import EXIT_CODES, EXIT_PIPE
 
     args = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    env["PYTHONPATH"] = str(ROOT)
+    if not buffered:
+        env["PYTHONUNBUFFERED"] = "1"
     p = subprocess.Popen([sys.executable, "-m", "orchestrator", *args], cwd=ROOT, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, env={**os.environ, "PYTHONPATH": str(ROOT)})
-    p.stdout.close()  # the only reader: the command's first line to stdout finds the pipe closed
+                         stderr=subprocess.PIPE, env=env)
+    p.stdout.close()  # the only reader: the command's output finds the pipe closed
     err = p.stderr.read().decode()
     p.wait(timeout=120)
-    assert p.returncode == EXIT_PIPE == 141 and EXIT_PIPE in EXIT_CODES
-    assert "Traceback" not in err and "BrokenPipe" not in err
+    assert p.returncode == EXIT_PIPE == 141 and EXIT_PIPE in EXIT_CODES, err
+    assert "Traceback" not in err and "BrokenPipe" not in err and "Exception ignored" not in err
     if args[0] == "run":
         assert (tmp_path / "run" / "summary.json").is_file()
+
+
+def test_a_closed_error_stream_keeps_the_commands_own_exit_code(tmp_path):
+    """Bad input with the standard error closed (``2>&1 | head`` after the reader left): still
+    exit 2, not 141, and no traceback anywhere (the message has nowhere to go)."""
+    import os
+
+    p = subprocess.Popen([sys.executable, "-m", "orchestrator", "run", str(tmp_path / "no_such_case")], cwd=ROOT,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    p.stderr.close()
+    out = p.stdout.read().decode()
+    p.wait(timeout=120)
+    assert p.returncode == 2 and "Traceback" not in out
