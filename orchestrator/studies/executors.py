@@ -522,25 +522,36 @@ class DaskExecutor:
         Never raises there (_warm_worker); a worker that joins later loads the case at its first
         task."""
         for addr in self.client.scheduler_info().get("workers", {}):
-            self._warming.append(self.client.submit(_warm_dask_worker, case_ref, warm, workers=[addr],
-                                                    allow_other_workers=False, pure=False))
+            fut = self.client.submit(_warm_dask_worker, case_ref, warm, workers=[addr], allow_other_workers=False,
+                                     pure=False)
+            self._warming.append((addr, fut))
+
+    NOTES_WAIT_S = 2.0  # at most, for the results of start's finished tasks (notes)
 
     def notes(self) -> list[str]:
         """What the user can do about the workers, from start's tasks that have finished (before
-        ``close``): workers started without the project's preload imported the release path
-        inside the campaign and ran Dask's profiler and housekeeping at their defaults."""
+        ``close``): workers started without the project's preload import the release path at
+        their first campaign and run Dask's profiler and housekeeping at their defaults.  Waits
+        NOTES_WAIT_S at most (a finished task's result still comes through the scheduler, and a
+        worker that stopped answering would hold it); what did not come says nothing."""
+        deadline = time.monotonic() + self.NOTES_WAIT_S
         fresh = set()
-        for fut in self._warming:
+        for addr, fut in self._warming:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            if not fut.done():
+                continue
             try:
-                r = fut.result() if fut.done() else None  # done: no wait
+                r = fut.result(timeout=left)  # distributed's TimeoutError is an Exception
             except Exception:
                 continue
             if isinstance(r, dict) and not r.get("preloaded"):
-                fresh.add(r.get("pid"))
+                fresh.add(addr)  # by address: workers on other hosts may share a pid
         if not fresh:
             return []
-        return [f"{len(fresh)} Dask worker(s) were started without the project's preload: each imported the "
-                f"release path inside this campaign (about 0.5 s) and ran its releases with Dask's profiler "
+        return [f"{len(fresh)} Dask worker(s) were started without the project's preload: each imports the "
+                f"release path at its first campaign (about 0.5 s) and runs its releases with Dask's profiler "
                 f"and housekeeping at their defaults (about 5 % slower, measured); start them with "
                 f"`dask worker {self.address} --nthreads 1 --preload {DASK_PRELOAD}` (studies/dask_preload.py)"]
 

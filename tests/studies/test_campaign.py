@@ -468,7 +468,7 @@ def test_dask_workers_without_the_preload_get_a_note_saying_how_to_start_them(sm
                           preload=preload) as cluster, Client(cluster) as client:
             ex = DaskExecutor(client)
             ex.start(ref)
-            client.gather(ex._warming)  # what a campaign's first releases wait for anyway
+            client.gather([f for _, f in ex._warming])  # what a campaign's first releases wait for anyway
             notes[name] = ex.notes()
             ex.close()
             assert ex.notes() == []  # after close: nothing to say, no error
