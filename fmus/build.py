@@ -487,7 +487,7 @@ def built_from(fmu_path: Path, h: str) -> bool:
 # compares them bit for bit against libm called through a pointer (a direct call is a builtin
 # gcc may fold or swap).  gcc inlines them without -ffast-math; the libm call it must keep.  The
 # generated ODE of the ejector calls them about 140 times an evaluation (the clamped segments of
-# its force curves): a whole release 0.846 of its time, measured, d_min to the bit.
+# its force curves): a whole release 0.83-0.85 of its time, measured, d_min to the bit.
 CASADI_MIN_MAX = {
     "  return fmax(x, y);\n": "  return (isgreater(x, y) || isnan(y)) ? x : y;  /* fmax(x, y) to the bit, inlined */\n",
     "  return fmin(x, y);\n": "  return (isless(x, y) || isnan(y)) ? x : y;  /* fmin(x, y) to the bit, inlined */\n",
