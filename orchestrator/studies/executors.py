@@ -510,7 +510,7 @@ class DaskExecutor:
         info = self.client.scheduler_info()
         self.workers = max(1, sum(w.get("nthreads", 1) for w in info.get("workers", {}).values()))
         self.address = self.client.scheduler.address
-        self._warming: list = []  # the futures of start's tasks
+        self._warming: list = []  # (worker address, future) of start's tasks
 
     def describe(self) -> str:
         return f"Dask distributed at {self.address}, {self.workers} worker thread(s)"
