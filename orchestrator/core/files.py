@@ -268,6 +268,22 @@ def output_folder(path: str | Path):
         raise
 
 
+def remove_dead_owners(folder: str | Path, prefix: str, pid_field: int) -> int:
+    """Remove the folders ``<folder>/<prefix><fields joined by _>`` whose owner, the pid in field
+    ``pid_field``, is no longer running (a killed process leaves its own behind); returns how many.
+    For the FMU extraction folders and the pool's spool (cosim/fmu.py, studies/executors.py)."""
+    n = 0
+    for p in Path(folder).glob(f"{prefix}*"):
+        parts = p.name[len(prefix):].split("_")
+        if len(parts) <= pid_field or not parts[pid_field].isdigit() or not p.is_dir():
+            continue
+        if process_alive(int(parts[pid_field])):
+            continue
+        shutil.rmtree(p, ignore_errors=True)
+        n += 1
+    return n
+
+
 def remove_stale_partials(folder: str | Path) -> int:
     """Remove the temporary folders that killed writers left in ``folder``; returns how many.
     A temporary whose writer is still alive (its pid in the name) is kept."""

@@ -54,7 +54,7 @@ from fmpy.fmi2 import (
 )
 
 from ..core.errors import SimulationError
-from ..core.files import process_alive
+from ..core.files import remove_dead_owners
 from .contracts import FMUContractError, check_contract
 
 
@@ -188,16 +188,7 @@ def _remove_stale_extractions() -> int:
     if _STALE_CHECKED:
         return 0
     _STALE_CHECKED = True
-    n = 0
-    for p in Path(tempfile.gettempdir()).glob(f"{EXTRACT_PREFIX}*"):
-        parts = p.name[len(EXTRACT_PREFIX):].split("_")
-        if len(parts) < 3 or not parts[1].isdigit() or not p.is_dir():
-            continue
-        if process_alive(int(parts[1])):
-            continue
-        shutil.rmtree(p, ignore_errors=True)
-        n += 1
-    return n
+    return remove_dead_owners(tempfile.gettempdir(), EXTRACT_PREFIX, pid_field=1)
 
 
 class FMUInstance:

@@ -32,9 +32,11 @@ import math
 import multiprocessing.util as mp_util
 import os
 import select
+import shutil
 import signal
 import socket
 import sys
+import tempfile
 import threading
 import time
 from collections import deque
@@ -44,7 +46,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import TYPE_CHECKING
 
 from ..core.errors import InputError
-from ..core.files import json_line, json_safe, process_alive, read_json_line
+from ..core.files import json_line, json_safe, process_alive, read_json_line, remove_dead_owners
 from .forkserver import default_start_method
 from .forkserver import context as forkserver_context
 from .tasks import FORMAT_VERSION, CaseRef, case_fingerprint
@@ -142,10 +144,65 @@ def execute_tasks(case_ref: CaseRef, tasks: list[dict]) -> bytes:
     return encode_records(tasks, [execute_task(case_ref, t) for t in tasks])
 
 
-def run_chunk(fn, case_ref: CaseRef, tasks: list[dict]) -> bytes:
+def run_chunk(fn, case_ref: CaseRef, tasks: list[dict], spool: str | None = None) -> bytes | str:
     """A local pool's task: ``fn(case_ref, task)`` for each task in turn (fn: execute_task, or a
-    test's stand-in); never raises when fn does not.  The records as ``encode_records``."""
-    return encode_records(tasks, [fn(case_ref, t) for t in tasks])
+    test's stand-in); never raises when fn does not.  The records as ``encode_records``; with a
+    ``spool`` folder, the name of the file in it that holds them (``spool_put``)."""
+    blob = encode_records(tasks, [fn(case_ref, t) for t in tasks])
+    return blob if spool is None else spool_put(spool, blob)
+
+
+# -- the way back from a pool worker --------------------------------------------------
+# A pool worker's result reaches the campaign as one message on the pool's result pipe.  CPython
+# writes a message above 16 KiB in two writes (Connection.send_bytes: its length, then its body),
+# and the kernel can cut one above PIPE_BUF (4 KiB) when the pipe is full.  A worker killed
+# between two writes leaves half a message: the pool's manager thread waits for the rest
+# forever and never notices the dead worker, and the campaign hangs (the killed-worker test did,
+# in 1 of 8 runs on a loaded machine; a chunk's records are ~3 KB a release).  So the records go
+# through a file of the pool's spool folder, and the message is the file's name: one write of a
+# few hundred bytes, which POSIX makes atomic on a pipe.  A worker killed at any point leaves a
+# whole message or none, and the pool sees its death.  The folder is <tmp>/storesep_spool_<pid>_*
+# of the campaign process; a process removes those of dead campaigns when it makes its own.
+
+SPOOL_PREFIX = "storesep_spool_"
+_SPOOLED = 0
+
+
+def make_spool() -> str:
+    """A new spool folder for this process's pool (and the stale ones of dead processes removed)."""
+    base = tempfile.gettempdir()
+    remove_dead_owners(base, SPOOL_PREFIX, pid_field=0)
+    return tempfile.mkdtemp(prefix=f"{SPOOL_PREFIX}{os.getpid()}_", dir=base)
+
+
+def spool_put(spool: str, blob: bytes) -> bytes | str:
+    """In a worker: ``blob`` written to a new file of ``spool``; its path.  The blob itself when
+    the file cannot be written (the pipe then carries it, as without a spool)."""
+    global _SPOOLED
+    _SPOOLED += 1
+    path = os.path.join(spool, f"{os.getpid()}-{_SPOOLED}")
+    try:
+        with open(path, "wb") as f:
+            f.write(blob)
+    except OSError:
+        try:
+            os.unlink(path)
+        except OSError:
+            pass
+        return blob
+    return path
+
+
+def spool_take(result) -> bytes:
+    """In the campaign: a pool task's result as the bytes of ``encode_records``; a spooled one
+    read and its file removed."""
+    if not isinstance(result, str):
+        return result
+    try:
+        with open(result, "rb") as f:
+            return f.read()
+    finally:
+        os.unlink(result)
 
 
 def encode_records(tasks: list[dict], records: list[dict]) -> bytes:
@@ -308,6 +365,7 @@ class LocalPoolExecutor:
         self._pool = None
         self._pool_key = None
         self._starter = None  # the thread of start_in_background, until joined
+        self._spool = None  # make_spool's folder while a pool may write to it
         self.restarts = 0
 
     def describe(self) -> str:
@@ -416,7 +474,7 @@ class LocalPoolExecutor:
                         break  # a suspect runs alone
                     chunk = self._next_chunk(pending, isolate)
                     try:
-                        fut = pool.submit(run_chunk, self.fn, case_ref, chunk)
+                        fut = pool.submit(run_chunk, self.fn, case_ref, chunk, self._spool_folder())
                     except BrokenProcessPool:
                         # a worker died since the last wait: the pool refuses new work;
                         # the tasks stay first in line, the futures in flight fail below
@@ -433,7 +491,7 @@ class LocalPoolExecutor:
                 broken = []
                 for fut in done:
                     try:
-                        recs = decode_records(fut.result())
+                        recs = decode_records(spool_take(fut.result()))
                     except (BrokenProcessPool, CancelledError):
                         broken += inflight.pop(fut)
                         continue
@@ -478,16 +536,24 @@ class LocalPoolExecutor:
         for fut in inflight:
             if fut.done() and not fut.cancelled() and fut.exception() is None:
                 try:
-                    recs = decode_records(fut.result())
+                    recs = decode_records(spool_take(fut.result()))
                 except Exception:  # not readable: those releases run again on resume
                     continue
                 self.salvaged += [r for r in recs if r.get("run_id") not in seen]
+
+    def _spool_folder(self) -> str:
+        if self._spool is None or not os.path.isdir(self._spool):
+            self._spool = make_spool()
+        return self._spool
 
     def close(self):
         self._join_starter()
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+        if self._spool is not None:  # and the files of results that never came back
+            shutil.rmtree(self._spool, ignore_errors=True)
+            self._spool = None
 
     def __enter__(self):
         return self

@@ -570,6 +570,113 @@ def test_a_chunk_of_records_comes_back_as_it_was_sent():
     assert decode_records(recs) == recs  # a worker of the version before sent the list itself
 
 
+def _big(case_ref, task):
+    """A stand-in release whose record is ~20 KB (a real one is ~3 KB)."""
+    return {**task, "status": "ok", "reason": "", "summary": {"pad": "x" * 20000}, "pid": os.getpid()}
+
+
+def test_a_chunk_comes_back_through_the_spool_in_one_atomic_message(tmp_path, monkeypatch):
+    """A pool task's records go through a file of the spool folder, and the pipe carries only its
+    name: a message far under PIPE_BUF, one write the kernel cannot cut, so a worker killed while
+    sending leaves a whole message or none (executors.py, "the way back").  The records come back
+    as sent, each file is removed when read, the folder at close, and a dead campaign's folder
+    when a new one is made (a live one's is kept)."""
+    import pickle
+    import select
+    import tempfile
+
+    from concurrent.futures.process import _ResultItem
+
+    from orchestrator.studies import executors as ex
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    tasks = [{"run_id": f"{i:064d}", "stage": "x", "label": "l", "point": "p", "condition": {}, "meta": {}}
+             for i in range(16)]
+    spool = ex.make_spool()
+    res = ex.run_chunk(_big, CaseRef("/nonexistent-case"), tasks, spool)
+    assert isinstance(res, str) and Path(res).parent == Path(spool)
+    blob = Path(res).read_bytes()
+    assert len(blob) > 16 * 20000 and len(pickle.dumps(_ResultItem(1, result=res))) < select.PIPE_BUF
+    assert ex.decode_records(ex.spool_take(res)) == [_big(None, t) for t in tasks] and not Path(res).exists()
+    assert ex.spool_take(blob) is blob  # a result without a spool: the bytes themselves
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True).stdout.strip()
+    (tmp_path / f"{ex.SPOOL_PREFIX}{dead}_abc").mkdir()
+    ex.make_spool()
+    assert not (tmp_path / f"{ex.SPOOL_PREFIX}{dead}_abc").exists() and Path(spool).is_dir()  # ours: alive
+
+    pool = LocalPoolExecutor(2, fn=_big)
+    try:
+        got = list(pool.map_unordered(CaseRef("/nonexistent-case"), tasks))
+        folder = Path(pool._spool)
+        assert sorted(r["run_id"] for r in got) == [t["run_id"] for t in tasks]
+        assert all(r["summary"]["pad"] == "x" * 20000 for r in got) and not list(folder.iterdir())
+    finally:
+        pool.close()
+    assert not folder.exists()
+
+
+_STANDIN_KILL = """
+import os
+import signal
+from multiprocessing import connection
+
+
+def dies_after_its_next_write(case_ref, task):
+    if task["label"] == "killer":  # its worker dies right after the first write of its result
+        send = connection.Connection._send
+
+        def send_then_die(self, buf, *args):
+            send(self, buf, *args)
+            os.kill(os.getpid(), signal.SIGKILL)
+
+        connection.Connection._send = send_then_die
+    return {**task, "status": "ok", "reason": "", "summary": {"pad": "x" * 20000}, "pid": os.getpid()}
+"""
+
+_RUN_KILL = """
+import json
+from standin_kill import dies_after_its_next_write
+from orchestrator.studies.executors import LocalPoolExecutor
+from orchestrator.studies.tasks import CaseRef
+if __name__ == "__main__":
+    tasks = [{"run_id": f"{i:064d}", "stage": "x", "label": "killer" if i == 5 else "l", "point": "p",
+              "condition": {}, "meta": {}} for i in range(12)]
+    pool = LocalPoolExecutor(2, fn=dies_after_its_next_write)
+    try:
+        recs = list(pool.map_unordered(CaseRef("/nonexistent-case"), tasks))
+    finally:
+        pool.close()
+    print(json.dumps({"ids": sorted(r["run_id"] for r in recs), "status": sorted({r["status"] for r in recs}),
+                      "restarts": pool.restarts}))
+"""
+
+
+def test_a_worker_killed_in_the_middle_of_sending_does_not_hang_the_campaign(tmp_path):
+    """The worker of one release dies right after the first write of its ~20 KB result.  Sent
+    through the pipe, that write was the message's length alone: the pool's manager thread then
+    waited for the body forever and the campaign hung (this test timed out on the code before the
+    spool; the killed-worker test below hung so, now and then).  Through the spool the first
+    write is the whole message: the result arrives, the pool sees the death and is restarted, and
+    every release comes back once."""
+    (tmp_path / "standin_kill.py").write_text(_STANDIN_KILL)
+    (tmp_path / "run_kill.py").write_text(_RUN_KILL)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
+    proc = subprocess.Popen([sys.executable, str(tmp_path / "run_kill.py")], cwd=tmp_path, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        raise AssertionError("the pool hung after a worker died in the middle of sending its result")
+    assert proc.returncode == 0, err
+    got = json.loads(out)
+    assert got["ids"] == [f"{i:064d}" for i in range(12)] and got["status"] == ["ok"]
+    assert got["restarts"] >= 1
+
+
 def test_a_record_no_json_can_hold_fails_alone_and_odd_strings_come_back():
     """A stand-in's record that JSON cannot hold (a set) becomes its task's failed record, not the
     chunk's; a path of non-UTF-8 bytes (a lone surrogate) and an integer beyond 64 bits come back
