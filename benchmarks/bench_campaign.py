@@ -13,7 +13,11 @@ pool start, the three stages, the tables.  In the same run:
   the case is loaded inside the timing in both;
 - the 240-release campaign (M 0.9 0.95, 8000 and 25000 ft) on 2 workers, where start-up weighs;
 - the in-process cost of one release of the 960 (a sample of 48, no campaign machinery): the
-  floor a campaign of n releases on w workers cannot beat, n x that / w.
+  floor a campaign of n releases on w workers cannot beat, n x that / w;
+- for the 960 on 1 and 2 workers, the time the busiest worker spent inside releases (its
+  records' own clocks) and the rest of the wall time, the serial part (start-up, tables, the
+  pool): the efficiency of the releases alone, and the most the whole command's efficiency
+  could reach with that serial part and the releases halved exactly.
 
 Before them, start-up: ``storesep run --no-report`` on the SPICE nominal release and
 ``--version``, each its own process, interleaved with the bare interpreter (``python -c pass``,
@@ -33,6 +37,7 @@ three 960 runs must agree.
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 import statistics
 import subprocess
@@ -47,6 +52,18 @@ sys.path.insert(0, str(ROOT))
 BIG = ["--env-mach", "0.8", "0.85", "0.9", "0.95", "--env-altitude-ft", "5000", "8000", "15000", "25000", "35000",
        "40000"]
 SMALL = ["--env-mach", "0.9", "0.95", "--env-altitude-ft", "8000", "25000"]
+
+
+def busy_per_worker(out: Path) -> dict:
+    """{worker pid: seconds inside its releases} of a campaign folder: the sum of its records'
+    ``wall_time_s`` (execute_task's own clock: the release, not the pool around it)."""
+    busy: dict = {}
+    with open(out / "runs" / "records.jsonl", "rb") as f:
+        for line in f:
+            rec = json.loads(line)
+            pid = (rec.get("worker") or {}).get("pid")
+            busy[pid] = busy.get(pid, 0.0) + float(rec.get("wall_time_s") or 0.0)
+    return busy
 
 
 def cli_campaign(case: Path, out: Path, envelope: list, where: list) -> tuple[float, int]:
@@ -114,6 +131,9 @@ def campaign_round(case: Path, base: Path, dask: bool) -> dict:
     the 960s are checked against the 1-worker one."""
     got = {"960, 1 worker": cli_campaign(case, base / "w1", BIG, ["--workers", "1"]),
            "960, 2 workers": cli_campaign(case, base / "w2", BIG, ["--workers", "2"])}
+    # the time inside releases of the busiest worker of each (the rest of the wall time is the
+    # serial part: start-up, the tables, the pool; and the wait for the last chunk)
+    got["busy"] = {w: max(busy_per_worker(base / f"w{w}").values()) for w in (1, 2)}
     agree = [same_tables(base / "w1", base / "w2")]
     if dask:
         from dask.distributed import LocalCluster
@@ -158,21 +178,31 @@ def main(argv=None):
         print(f"one release in process (a sample of the 960, no campaign machinery): {floor * 1e3:.2f} ms; "
               f"floor for 960 on 2 workers {960 * floor / 2:.2f} s = {2 / floor:.0f} releases/s")
         rates: dict = {}
-        effs = []
+        effs, phase_effs, bounds, outside = [], [], [], []
         for k in range(1, max(1, args.rounds) + 1):
             got = campaign_round(case, base, not args.skip_dask)
             w1 = got["960, 1 worker"][0]
             w2 = got["960, 2 workers"][0]
             effs.append(w1 / w2 / 2)
+            b1, b2 = got["busy"][1], got["busy"][2]
+            phase_effs.append(b1 / b2 / 2)
+            outside.append((w1 - b1, w2 - b2))
+            # the most the whole command could reach with its serial part as measured here and the
+            # releases halved exactly: (S + W1) / (2 (S + W1 / 2)), S the 2-worker run's time outside
+            bounds.append((w2 - b2 + b1) / (2 * (w2 - b2) + b1))
             parts = []
             for name, v in got.items():
-                if name == "tables agree":
+                if name in ("tables agree", "busy"):
                     continue
                 wall, n = v
                 rates.setdefault(name, []).append(n / wall)
                 parts.append(f"{name} {wall:.2f} s = {n / wall:.1f}/s")
             print(f"round {k}: " + "; ".join(parts) + f"; parallel efficiency {effs[-1]:.2f}; tables agree: "
                   f"{got['tables agree']}", flush=True)
+            print(f"  960: inside releases, busiest worker {b1:.2f} s (1 worker), {b2:.2f} s (2 workers): "
+                  f"efficiency of the releases {phase_effs[-1]:.2f}; outside them {w1 - b1:.2f} s and {w2 - b2:.2f} s "
+                  f"(start-up, tables, the pool); with that outside time and the releases halved exactly the "
+                  f"command could reach {bounds[-1]:.2f}; 0.85 needs it under {0.15 * b1 / 0.7:.2f} s", flush=True)
         for name, v in rates.items():
             aim = f" (aim {AIMS[name]}: met in {sum(x >= AIMS[name] for x in v)} of {len(v)})" if name in AIMS else \
                 " (baseline)"
@@ -185,6 +215,11 @@ def main(argv=None):
         print(f"parallel efficiency (2 workers against 1 in the same round): median {statistics.median(effs):.2f}, "
               f"min {min(effs):.2f}, max {max(effs):.2f} (aim 0.85: met in {sum(e >= 0.85 for e in effs)} of "
               f"{len(effs)})")
+        print(f"  of the releases alone (busiest worker's time inside them): median "
+              f"{statistics.median(phase_effs):.2f}; time outside them, 1 worker median "
+              f"{statistics.median(o[0] for o in outside):.2f} s, 2 workers "
+              f"{statistics.median(o[1] for o in outside):.2f} s; bound with that time: median "
+              f"{statistics.median(bounds):.2f}")
     finally:
         if not args.keep:
             shutil.rmtree(tmp, ignore_errors=True)
