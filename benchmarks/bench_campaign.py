@@ -15,9 +15,10 @@ pool start, the three stages, the tables.  In the same run:
 - the in-process cost of one release of the 960 (a sample of 48, no campaign machinery): the
   floor a campaign of n releases on w workers cannot beat, n x that / w;
 - for the 960 on 1 and 2 workers, the time the busiest worker spent inside releases (its
-  records' own clocks) and the rest of the wall time, the serial part (start-up, tables, the
-  pool): the efficiency of the releases alone, and the most the whole command's efficiency
-  could reach with that serial part and the releases halved exactly.
+  records' own clocks) and the rest of the wall time, the serial part (start-up to the first
+  release, the tables after the last, the pool): the efficiency of the releases alone, and the
+  most the whole command's efficiency could reach with that serial part and the releases
+  halved exactly.
 
 Before them, start-up: ``storesep run --no-report`` on the SPICE nominal release and
 ``--version``, each its own process, interleaved with the bare interpreter (``python -c pass``,
@@ -38,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import shutil
 import statistics
 import subprocess
@@ -54,16 +56,25 @@ BIG = ["--env-mach", "0.8", "0.85", "0.9", "0.95", "--env-altitude-ft", "5000", 
 SMALL = ["--env-mach", "0.9", "0.95", "--env-altitude-ft", "8000", "25000"]
 
 
-def busy_per_worker(out: Path) -> dict:
-    """{worker pid: seconds inside its releases} of a campaign folder: the sum of its records'
-    ``wall_time_s`` (execute_task's own clock: the release, not the pool around it)."""
+def release_times(out: Path) -> tuple[dict, float, float]:
+    """Of a campaign folder's records: ({worker pid: seconds inside its releases}, the clock time
+    the first release started, the clock time the last one ended).  The records' own clocks:
+    ``wall_time_s`` (the release, not the pool around it) and ``started_unix_s``."""
     busy: dict = {}
+    first, last = math.inf, -math.inf
     with open(out / "runs" / "records.jsonl", "rb") as f:
         for line in f:
             rec = json.loads(line)
             pid = (rec.get("worker") or {}).get("pid")
-            busy[pid] = busy.get(pid, 0.0) + float(rec.get("wall_time_s") or 0.0)
-    return busy
+            wall = float(rec.get("wall_time_s") or 0.0)
+            busy[pid] = busy.get(pid, 0.0) + wall
+            if rec.get("started_unix_s") is not None:
+                first = min(first, rec["started_unix_s"])
+                last = max(last, rec["started_unix_s"] + wall)
+    return busy, first, last
+
+
+LAUNCHED: dict = {}  # campaign folder -> (clock time at the command's start, at its end)
 
 
 def cli_campaign(case: Path, out: Path, envelope: list, where: list) -> tuple[float, int]:
@@ -73,9 +84,11 @@ def cli_campaign(case: Path, out: Path, envelope: list, where: list) -> tuple[fl
     shutil.rmtree(out, ignore_errors=True)
     cmd = [sys.executable, "-m", "orchestrator", "campaign", str(case), "--out", str(out), "--no-report",
            "--no-progress", *envelope, *where]
+    clock0 = time.time()
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     wall = time.perf_counter() - t0
+    LAUNCHED[out] = (clock0, time.time())
     if proc.returncode not in (0, 1, 4):  # 1 FAIL, 4 inconclusive: verdicts, not errors
         raise RuntimeError(f"{' '.join(cmd)} exited {proc.returncode}: {proc.stderr[-2000:]}")
     return wall, len(pd.read_csv(out / "campaign_table.csv"))
@@ -133,7 +146,11 @@ def campaign_round(case: Path, base: Path, dask: bool) -> dict:
            "960, 2 workers": cli_campaign(case, base / "w2", BIG, ["--workers", "2"])}
     # the time inside releases of the busiest worker of each (the rest of the wall time is the
     # serial part: start-up, the tables, the pool; and the wait for the last chunk)
-    got["busy"] = {w: max(busy_per_worker(base / f"w{w}").values()) for w in (1, 2)}
+    got["busy"] = {}
+    for w in (1, 2):
+        busy, first, last = release_times(base / f"w{w}")
+        clock0, clock1 = LAUNCHED[base / f"w{w}"]
+        got["busy"][w] = (max(busy.values()), first - clock0, clock1 - last)
     agree = [same_tables(base / "w1", base / "w2")]
     if dask:
         from dask.distributed import LocalCluster
@@ -184,9 +201,9 @@ def main(argv=None):
             w1 = got["960, 1 worker"][0]
             w2 = got["960, 2 workers"][0]
             effs.append(w1 / w2 / 2)
-            b1, b2 = got["busy"][1], got["busy"][2]
+            (b1, start1, tail1), (b2, start2, tail2) = got["busy"][1], got["busy"][2]
             phase_effs.append(b1 / b2 / 2)
-            outside.append((w1 - b1, w2 - b2))
+            outside.append((w1 - b1, w2 - b2, start1, start2, tail1, tail2))
             # the most the whole command could reach with its serial part as measured here and the
             # releases halved exactly: (S + W1) / (2 (S + W1 / 2)), S the 2-worker run's time outside
             bounds.append((w2 - b2 + b1) / (2 * (w2 - b2) + b1))
@@ -201,7 +218,8 @@ def main(argv=None):
                   f"{got['tables agree']}", flush=True)
             print(f"  960: inside releases, busiest worker {b1:.2f} s (1 worker), {b2:.2f} s (2 workers): "
                   f"efficiency of the releases {phase_effs[-1]:.2f}; outside them {w1 - b1:.2f} s and {w2 - b2:.2f} s "
-                  f"(start-up, tables, the pool); with that outside time and the releases halved exactly the "
+                  f"(the first release started at {start1:.2f} and {start2:.2f} s, the command ended {tail1:.2f} and "
+                  f"{tail2:.2f} s after the last one; the rest is the pool); with that outside time and the releases halved exactly the "
                   f"command could reach {bounds[-1]:.2f}; 0.85 needs it under {0.15 * b1 / 0.7:.2f} s", flush=True)
         for name, v in rates.items():
             aim = f" (aim {AIMS[name]}: met in {sum(x >= AIMS[name] for x in v)} of {len(v)})" if name in AIMS else \
@@ -218,7 +236,10 @@ def main(argv=None):
         print(f"  of the releases alone (busiest worker's time inside them): median "
               f"{statistics.median(phase_effs):.2f}; time outside them, 1 worker median "
               f"{statistics.median(o[0] for o in outside):.2f} s, 2 workers "
-              f"{statistics.median(o[1] for o in outside):.2f} s; bound with that time: median "
+              f"{statistics.median(o[1] for o in outside):.2f} s (to the first release "
+              f"{statistics.median(o[2] for o in outside):.2f} and {statistics.median(o[3] for o in outside):.2f} s, "
+              f"after the last {statistics.median(o[4] for o in outside):.2f} and "
+              f"{statistics.median(o[5] for o in outside):.2f} s); bound with that time: median "
               f"{statistics.median(bounds):.2f}")
     finally:
         if not args.keep:

@@ -46,6 +46,26 @@ def _simulation(args) -> dict | None:
     return {"t_end_s": args.t_end} if args.t_end is not None else None
 
 
+def start_fork_server_early(argv: list[str]) -> None:
+    """``storesep campaign ...`` on the local pool: the fork server starts importing the release
+    path before the command line is even parsed (the parser, with every command's flags, and
+    this package's own imports take ~0.1 s; the first release of a campaign waits for the
+    server's imports, measured).  Only a look at the words: a command line that turns out wrong
+    leaves an idle server, which ends with this process.  ``--serial``, ``--scheduler``, ``-h``
+    and a start method that is not "forkserver" start nothing; ``_early_executor`` does the rest."""
+    if not argv or argv[0] != "campaign":
+        return
+    if any(a in ("-h", "--help", "--serial") or a.startswith("--scheduler") for a in argv[1:]):
+        return
+    try:
+        from ..studies import forkserver
+
+        if forkserver.default_start_method() == "forkserver":
+            forkserver.context("forkserver")
+    except Exception:  # a bad STORESEP_START_METHOD: named by the command itself
+        pass
+
+
 def _early_executor(args):
     """The executor, a local pool already starting or a Dask cluster already loading the case in
     its workers (they import and load the case while this process does the same and prepares the

@@ -2,8 +2,9 @@
 
 With the "forkserver" start method a clean server process imports the release path once and
 forks every worker from it (studies/executors.py says why).  Its import takes about half a
-second; a campaign starts it first thing (cli/campaign.py), before this process imports numpy,
-pandas and the case loader for itself, so the two import at the same time on two cores.  This
+second; a campaign starts it first thing (cli/campaign.py ``start_fork_server_early``, before
+the command line is parsed), before this process imports numpy, pandas and the case loader for
+itself, so the two import at the same time on two cores.  This
 module imports the standard library only, for that reason.
 """
 

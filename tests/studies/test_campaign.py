@@ -17,6 +17,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -322,7 +323,10 @@ def test_a_worker_with_other_code_or_data_runs_nothing_and_is_retried(reference,
     rec = execute_task(ref, {**task, "fingerprint": "0" * 64})
     assert rec["status"] == "failed" and rec["retry"] and rec["summary"] is None
     assert "differ from the client's" in rec["reason"]
+    before = time.time()
     good = execute_task(ref, task)
+    # the worker's clock at the start: the benchmark's timeline (to the first release, after the last)
+    assert before <= good["started_unix_s"] <= good["started_unix_s"] + good["wall_time_s"] <= time.time()
     row = reference.table.set_index("run_id").loc[task["run_id"]]
     assert good["status"] == "ok" and not good.get("retry")
     assert good["summary"]["d_min_in"] == row["d_min_in"]  # the same release, in this process
@@ -359,6 +363,59 @@ def test_the_start_method_is_chosen_or_refused_by_name(monkeypatch):
         default_start_method()
     monkeypatch.delenv("STORESEP_START_METHOD")
     assert default_start_method() == "forkserver"  # on Linux
+
+
+def test_the_pool_started_in_the_background_does_not_hold_up_the_caller():
+    """While start_in_background's thread waits for the fork server, ``start`` (with the
+    conditions to warm) returns at once and the warm-up follows in a thread of its own; the
+    first chunk goes after both, and the warm list is the pool's for a restart."""
+    ex = LocalPoolExecutor(1, fn=_ok)
+    gate, proceeded = threading.Event(), []
+    real = ex.prestart
+
+    def slow_prestart():
+        gate.wait(30)
+        proceeded.append(True)
+        return real()
+
+    ex.prestart = slow_prestart
+    ref = CaseRef("/nonexistent-case")
+    tasks = [{"run_id": f"{i:064d}", "stage": "x", "label": "l", "point": "p", "condition": {}, "meta": {}}
+             for i in range(3)]
+    try:
+        ex.start_in_background(ref)
+        ex.start(ref, warm=[{"mach": 0.9}])
+        returned_first = not proceeded  # start() came back while the server was still "importing"
+        gate.set()
+        got = list(ex.map_unordered(ref, tasks))
+    finally:
+        gate.set()
+        ex.close()
+    assert returned_first and proceeded
+    assert sorted(r["run_id"] for r in got) == [t["run_id"] for t in tasks] and ex._warm == [{"mach": 0.9}]
+
+
+@pytest.mark.parametrize("argv, starts", [
+    (["campaign", "cases/f16_spice", "--workers", "2"], True),
+    (["campaign"], True),
+    (["campaign", "--serial"], False),
+    (["campaign", "x", "--scheduler", "tcp://h:8786"], False),
+    (["campaign", "x", "--scheduler=tcp://h:8786"], False),
+    (["campaign", "-h"], False),
+    (["run", "cases/f16_spice"], False),
+    ([], False),
+])
+def test_a_campaign_starts_its_fork_server_before_its_command_line_is_parsed(monkeypatch, argv, starts):
+    from orchestrator.cli.campaign import start_fork_server_early
+    from orchestrator.studies import forkserver
+
+    calls = []
+    monkeypatch.setattr(forkserver, "context", lambda method: calls.append(method))
+    start_fork_server_early(argv)
+    assert calls == (["forkserver"] if starts else [])
+    monkeypatch.setenv("STORESEP_START_METHOD", "bogus")  # named later by the command, not here
+    start_fork_server_early(["campaign"])
+    assert len(calls) == (1 if starts else 0)
 
 
 def test_the_fork_server_alone_takes_the_quick_exit(tmp_path):
