@@ -149,6 +149,8 @@ def campaign_round(case: Path, base: Path, dask: bool) -> dict:
     got["busy"] = {}
     for w in (1, 2):
         busy, first, last = release_times(base / f"w{w}")
+        if not busy or not math.isfinite(first):
+            raise RuntimeError(f"{base / f'w{w}'}: no release in its record log carries its times")
         clock0, clock1 = LAUNCHED[base / f"w{w}"]
         got["busy"][w] = (max(busy.values()), first - clock0, clock1 - last)
     agree = [same_tables(base / "w1", base / "w2")]

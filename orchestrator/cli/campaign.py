@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from ..core.errors import EXIT_PASS, EXIT_SIMULATION, InputError
@@ -46,24 +47,54 @@ def _simulation(args) -> dict | None:
     return {"t_end_s": args.t_end} if args.t_end is not None else None
 
 
+_EARLY_SERVER: list = []  # the pid of the fork server start_fork_server_early started
+
+
+def _is_flag(word: str, flag: str) -> bool:
+    """``word`` names ``flag`` as argparse reads it: the flag, an abbreviation of it (``--ser``),
+    or either with ``=value``."""
+    word = word.split("=", 1)[0]
+    return len(word) > 2 and flag.startswith(word)
+
+
 def start_fork_server_early(argv: list[str]) -> None:
     """``storesep campaign ...`` on the local pool: the fork server starts importing the release
     path before the command line is even parsed (the parser, with every command's flags, and
     this package's own imports take ~0.1 s; the first release of a campaign waits for the
-    server's imports, measured).  Only a look at the words: a command line that turns out wrong
-    leaves an idle server, which ends with this process.  ``--serial``, ``--scheduler``, ``-h``
-    and a start method that is not "forkserver" start nothing; ``_early_executor`` does the rest."""
+    server's imports, measured).  Only a look at the words: ``--serial``, ``--scheduler``,
+    ``-h``/``--help`` (or an abbreviation) and a start method that is not "forkserver" start
+    nothing; ``_early_executor`` does the rest.  A command line that turns out wrong leaves an
+    idle server, which ``stop_early_fork_server`` ends with the command (it would otherwise hold
+    the command's output open until its imports end)."""
     if not argv or argv[0] != "campaign":
         return
-    if any(a in ("-h", "--help", "--serial") or a.startswith("--scheduler") for a in argv[1:]):
-        return
+    for a in argv[1:]:
+        if a == "-h" or any(_is_flag(a, f) for f in ("--help", "--serial", "--scheduler")):
+            return
     try:
+        from multiprocessing import forkserver as mp_forkserver
+
         from ..studies import forkserver
 
         if forkserver.default_start_method() == "forkserver":
             forkserver.context("forkserver")
+            pid = getattr(getattr(mp_forkserver, "_forkserver", None), "_forkserver_pid", None)
+            if pid:
+                _EARLY_SERVER.append(pid)
     except Exception:  # a bad STORESEP_START_METHOD: named by the command itself
         pass
+
+
+def stop_early_fork_server() -> None:
+    """At the command's end (its pools are closed by then): the early fork server ended at once,
+    rather than when it has finished importing."""
+    import signal
+
+    while _EARLY_SERVER:
+        try:
+            os.kill(_EARLY_SERVER.pop(), signal.SIGTERM)
+        except OSError:
+            pass
 
 
 def _early_executor(args):

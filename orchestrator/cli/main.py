@@ -392,10 +392,13 @@ def console_main() -> None:
     still running that is not a daemon (none of the project's commands leaves one) the normal exit
     waits for it; daemon threads (tqdm's monitor, which every progress bar starts) do not hold a
     normal exit either."""
-    from .campaign import start_fork_server_early
+    from .campaign import start_fork_server_early, stop_early_fork_server
 
     start_fork_server_early(sys.argv[1:])
-    code, cut = _main_through_a_closed_pipe()
+    try:
+        code, cut = _main_through_a_closed_pipe()
+    finally:
+        stop_early_fork_server()
     if cut:  # the output's reader went away (``| head``): the code main gave, unless it gave none or 0
         code = code if isinstance(code, int) and code != 0 else EXIT_PIPE
     if threads_to_wait_for():

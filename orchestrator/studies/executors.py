@@ -166,44 +166,56 @@ def run_chunk(fn, case_ref: CaseRef, tasks: list[dict], spool: str | None = None
 # of the campaign process; a process removes those of dead campaigns when it makes its own.
 
 SPOOL_PREFIX = "storesep_spool_"
+SPOOL_ERROR = "storesep-spool-error"  # a worker's answer when it could not write its file
 _SPOOLED = 0
 
 
-def make_spool() -> str:
-    """A new spool folder for this process's pool (and the stale ones of dead processes removed)."""
-    base = tempfile.gettempdir()
+def make_spool(base: str | None = None) -> str:
+    """A new spool folder for this process's pool in ``base`` (default: the temporary folder),
+    and the stale ones of dead processes there removed."""
+    base = base or tempfile.gettempdir()
     remove_dead_owners(base, SPOOL_PREFIX, pid_field=0)
     return tempfile.mkdtemp(prefix=f"{SPOOL_PREFIX}{os.getpid()}_", dir=base)
 
 
-def spool_put(spool: str, blob: bytes) -> bytes | str:
-    """In a worker: ``blob`` written to a new file of ``spool``; its path.  The blob itself when
-    the file cannot be written (the pipe then carries it, as without a spool)."""
+def spool_put(spool: str, blob: bytes) -> str | tuple:
+    """In a worker: ``blob`` written to a new file of ``spool``; its path.  When the file cannot
+    be written (a full disk), (SPOOL_ERROR, why): short too, and the campaign records the chunk's
+    releases as failed, to run again (never the blob itself through the pipe: that is the
+    message a kill can cut)."""
     global _SPOOLED
     _SPOOLED += 1
     path = os.path.join(spool, f"{os.getpid()}-{_SPOOLED}")
     try:
         with open(path, "wb") as f:
             f.write(blob)
-    except OSError:
+    except OSError as exc:
         try:
             os.unlink(path)
         except OSError:
             pass
-        return blob
+        return (SPOOL_ERROR, f"the worker could not write its records to {path}: {type(exc).__name__}: {exc}"[:1000])
     return path
 
 
 def spool_take(result) -> bytes:
-    """In the campaign: a pool task's result as the bytes of ``encode_records``; a spooled one
-    read and its file removed."""
+    """In the campaign: a pool task's result as the bytes of ``encode_records``, a spooled one
+    read from its file (removed by ``spool_discard`` once the records are safe, or with the
+    folder); raises OSError for a worker that could not write it."""
+    if isinstance(result, tuple) and result and result[0] == SPOOL_ERROR:
+        raise OSError(result[1])
     if not isinstance(result, str):
         return result
-    try:
-        with open(result, "rb") as f:
-            return f.read()
-    finally:
-        os.unlink(result)
+    with open(result, "rb") as f:
+        return f.read()
+
+
+def spool_discard(result) -> None:
+    if isinstance(result, str):
+        try:
+            os.unlink(result)
+        except OSError:
+            pass
 
 
 def encode_records(tasks: list[dict], records: list[dict]) -> bytes:
@@ -366,6 +378,9 @@ class LocalPoolExecutor:
         self._pool = None
         self._pool_key = None
         self._starter = None  # the thread of start_in_background, until joined
+        self._starting = False  # that thread has not finished (under _start_lock)
+        self._pending: list = []  # (case_ref, warm) of each start() made meanwhile, for that thread
+        self._start_lock = threading.Lock()
         self._spool = None  # make_spool's folder while a pool may write to it
         self.restarts = 0
 
@@ -374,7 +389,7 @@ class LocalPoolExecutor:
 
     def _get_pool(self, case_ref: CaseRef):
         if self._pool is None or self._pool_key != case_ref.key():
-            self.close()
+            self._drop_pool()
             ctx = self.prestart()
             self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_init_worker,
                                              initargs=(case_ref, self._warm, os.getpid()))
@@ -390,25 +405,39 @@ class LocalPoolExecutor:
 
     def start_in_background(self, case_ref: CaseRef):
         """``start(case_ref)`` from a thread.  With "forkserver" a pool's first fork waits until the
-        server has imported the release path (about a second, cli/campaign.py starts it first
-        thing); the workers are forked the moment it is ready and load the case while this
-        process spends that second on its own imports and the tasks.  Every other method waits for
-        the thread first; should it fail, the next ``start`` or ``map_unordered`` starts the pool
-        again and raises there."""
-        self._starter = threading.Thread(target=self._start_quietly, args=(case_ref,), daemon=True,
+        server has imported the release path (about half a second; cli/campaign.py starts it
+        first thing); the workers are forked the moment it is ready and load the case while this
+        process spends that time on its own imports and the tasks.  A ``start`` made meanwhile
+        does not wait: the thread does it after its own (``_pending``).  Every other method waits
+        for the thread first; should it fail, the next ``start`` or ``map_unordered`` starts the
+        pool again and raises there."""
+        self._join_starter()
+        with self._start_lock:
+            self._starting, self._pending = True, []
+        self._starter = threading.Thread(target=self._start_in_thread, args=(case_ref,), daemon=True,
                                          name="storesep-pool-start")
         self._starter.start()
 
-    def _start_quietly(self, case_ref: CaseRef, warm=None):
+    def _start_in_thread(self, case_ref: CaseRef):
+        """The thread of start_in_background: the pool started, then each ``start`` asked for
+        while it ran.  It never joins a thread and never waits for one: ``close`` and every
+        other method can wait for it."""
+        warm = None
         try:
-            self.start(case_ref, warm)
+            while True:
+                self._start_now(case_ref, warm)
+                with self._start_lock:
+                    if not self._pending:
+                        self._starting = False
+                        return
+                    case_ref, warm = self._pending.pop(0)
         except Exception as exc:
             logger.debug(f"the pool's early start failed ({type(exc).__name__}: {exc}); it starts again when used")
-            self.close()
-
-    def _start_after(self, before: threading.Thread, case_ref: CaseRef, warm):
-        before.join()
-        self._start_quietly(case_ref, warm)
+            with self._start_lock:
+                if self._pending:  # the pool started again later warms these in its initializer
+                    self._warm = self._pending[-1][1]
+                self._starting, self._pending = False, []
+            self._drop_pool()
 
     def _join_starter(self):
         t = self._starter
@@ -419,16 +448,17 @@ class LocalPoolExecutor:
     def start(self, case_ref: CaseRef, warm=None):
         """Start every worker now (they load the case, instantiate the FMUs and warm
         their caches while the caller prepares the tasks).  While ``start_in_background``'s
-        thread is still waiting for the fork server, this does not wait with it: it follows that
-        thread in one of its own, and returns (the caller's tasks are ready sooner: measured, the
-        campaign process waited here 0.07-0.2 s for the server's imports, before building them)."""
-        t = self._starter
-        if t is not None and t is not threading.current_thread() and t.is_alive():
-            self._starter = threading.Thread(target=self._start_after, args=(t, case_ref, warm), daemon=True,
-                                             name="storesep-pool-warm")
-            self._starter.start()
-            return
+        thread is still waiting for the fork server, this returns at once and the thread does it
+        next (measured: the campaign process waited here 0.07-0.2 s for the server's imports
+        before building its tasks)."""
+        with self._start_lock:
+            if self._starting:
+                self._pending.append((case_ref, warm))
+                return
         self._join_starter()
+        self._start_now(case_ref, warm)
+
+    def _start_now(self, case_ref: CaseRef, warm):
         self._warm = warm  # a pool restarted later warms its workers in their initializer
         if self._pool is not None and self._pool_key == case_ref.key():
             if warm:  # started early, before the caller knew the conditions: warm them now
@@ -439,14 +469,17 @@ class LocalPoolExecutor:
         for _ in range(self.workers):  # the pool spawns one process per submitted task while none is idle
             pool.submit(_noop)
 
-    def _restart(self):
+    def _drop_pool(self):
         pool, self._pool = self._pool, None
-        self.restarts += 1
         if pool is not None:
             try:
                 pool.shutdown(wait=True, cancel_futures=True)
             except Exception:
                 pass
+
+    def _restart(self):
+        self.restarts += 1
+        self._drop_pool()
 
     # releases per pool task: ~0.07 s of work, so a Ctrl-C still ends in well under a second; the
     # pool's own cost, ~1.2 ms of a worker's time per task (measured), is then shared by 16
@@ -504,14 +537,17 @@ class LocalPoolExecutor:
                 done, _ = wait(list(inflight), return_when=FIRST_COMPLETED)
                 broken = []
                 for fut in done:
+                    res = None
                     try:
-                        recs = decode_records(spool_take(fut.result()))
+                        res = fut.result()
+                        recs = decode_records(spool_take(res))
                     except (BrokenProcessPool, CancelledError):
                         broken += inflight.pop(fut)
                         continue
                     except Exception as exc:  # a chunk that cannot come back or be read: recorded, not raised
                         recs = [failed_record(t, f"{type(exc).__name__}: {exc}", retry=True) for t in inflight[fut]]
                     ready.extend(recs)  # before the future leaves inflight: an interrupt salvages them
+                    spool_discard(res)  # after: an interrupt before this reads the file again
                     for t in inflight.pop(fut):
                         isolate.discard(t["run_id"])
                 while ready:
@@ -542,9 +578,7 @@ class LocalPoolExecutor:
         """Ctrl-C or the consumer gave up: let the runs in flight finish (a worker ignores SIGINT
         and finishes its chunk, at most MAX_CHUNK releases, in well under a second), keep those
         that finished in ``salvaged``, then stop the pool."""
-        pool, self._pool = self._pool, None
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
+        self._drop_pool()
         self.salvaged = list(ready)  # finished, not handed back (a chunk's later records)
         seen = {r.get("run_id") for r in self.salvaged}
         for fut in inflight:
@@ -562,9 +596,7 @@ class LocalPoolExecutor:
 
     def close(self):
         self._join_starter()
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+        self._drop_pool()
         if self._spool is not None:  # and the files of results that never came back
             shutil.rmtree(self._spool, ignore_errors=True)
             self._spool = None

@@ -365,11 +365,19 @@ def test_the_start_method_is_chosen_or_refused_by_name(monkeypatch):
     assert default_start_method() == "forkserver"  # on Linux
 
 
-def test_the_pool_started_in_the_background_does_not_hold_up_the_caller():
-    """While start_in_background's thread waits for the fork server, ``start`` (with the
-    conditions to warm) returns at once and the warm-up follows in a thread of its own; the
-    first chunk goes after both, and the warm list is the pool's for a restart."""
-    ex = LocalPoolExecutor(1, fn=_ok)
+def _in_a_thread(fn, timeout=60.0):
+    """fn() in a daemon thread; its result, or an AssertionError if it has not returned in time
+    (a deadlock fails the test instead of hanging the suite)."""
+    out = []
+    t = threading.Thread(target=lambda: out.append(fn()), daemon=True)
+    t.start()
+    t.join(timeout)
+    assert not t.is_alive(), f"still running after {timeout} s: a deadlock"
+    return out[0] if out else None
+
+
+def _gated(ex):
+    """Make ``ex``'s fork server "import" until the gate opens (its prestart waits for it)."""
     gate, proceeded = threading.Event(), []
     real = ex.prestart
 
@@ -379,29 +387,72 @@ def test_the_pool_started_in_the_background_does_not_hold_up_the_caller():
         return real()
 
     ex.prestart = slow_prestart
+    return gate, proceeded
+
+
+def test_the_pool_started_in_the_background_does_not_hold_up_the_caller():
+    """While start_in_background's thread waits for the fork server, ``start`` (with the
+    conditions to warm) returns at once and that thread does it next, each start in turn; the
+    first chunk goes after them, and the warm list is the pool's for a restart."""
+    ex = LocalPoolExecutor(1, fn=_ok)
+    gate, proceeded = _gated(ex)
     ref = CaseRef("/nonexistent-case")
     tasks = [{"run_id": f"{i:064d}", "stage": "x", "label": "l", "point": "p", "condition": {}, "meta": {}}
              for i in range(3)]
     try:
         ex.start_in_background(ref)
+        ex.start(ref, warm=[{"mach": 0.8}])
         ex.start(ref, warm=[{"mach": 0.9}])
-        returned_first = not proceeded  # start() came back while the server was still "importing"
+        returned_first = not proceeded  # both came back while the server was still "importing"
         gate.set()
-        got = list(ex.map_unordered(ref, tasks))
+        got = _in_a_thread(lambda: list(ex.map_unordered(ref, tasks)))
     finally:
         gate.set()
-        ex.close()
+        _in_a_thread(ex.close)
     assert returned_first and proceeded
     assert sorted(r["run_id"] for r in got) == [t["run_id"] for t in tasks] and ex._warm == [{"mach": 0.9}]
+
+
+def test_a_pool_whose_early_start_failed_starts_again_when_used():
+    """The fork server failing while a start waits for it (here: its prestart raises) leaves no
+    thread waiting for another: the campaign's tasks start the pool again and run; close()
+    returns."""
+    ex = LocalPoolExecutor(1, fn=_ok)
+    gate, calls = threading.Event(), []
+
+    def failing_once():
+        calls.append(True)
+        if len(calls) == 1:
+            gate.wait(30)
+            raise EOFError("the fork server went away")
+        return LocalPoolExecutor.prestart(ex)
+
+    ex.prestart = failing_once
+    ref = CaseRef("/nonexistent-case")
+    tasks = [{"run_id": f"{i:064d}", "stage": "x", "label": "l", "point": "p", "condition": {}, "meta": {}}
+             for i in range(2)]
+    try:
+        ex.start_in_background(ref)
+        ex.start(ref, warm=[{"mach": 0.9}])
+        gate.set()
+        got = _in_a_thread(lambda: list(ex.map_unordered(ref, tasks)))
+    finally:
+        gate.set()
+        _in_a_thread(ex.close)
+    assert len(calls) >= 2 and sorted(r["run_id"] for r in got) == [t["run_id"] for t in tasks]
+    assert ex._warm == [{"mach": 0.9}]  # what the failed start was asked to warm, for the new pool
 
 
 @pytest.mark.parametrize("argv, starts", [
     (["campaign", "cases/f16_spice", "--workers", "2"], True),
     (["campaign"], True),
+    (["campaign", "x", "--store-fmu", "s.fmu"], True),
     (["campaign", "--serial"], False),
+    (["campaign", "--ser"], False),  # argparse's abbreviation
     (["campaign", "x", "--scheduler", "tcp://h:8786"], False),
-    (["campaign", "x", "--scheduler=tcp://h:8786"], False),
+    (["campaign", "x", "--sched=tcp://h:8786"], False),
     (["campaign", "-h"], False),
+    (["campaign", "--hel"], False),
     (["run", "cases/f16_spice"], False),
     ([], False),
 ])
@@ -409,6 +460,7 @@ def test_a_campaign_starts_its_fork_server_before_its_command_line_is_parsed(mon
     from orchestrator.cli.campaign import start_fork_server_early
     from orchestrator.studies import forkserver
 
+    monkeypatch.delenv("STORESEP_START_METHOD", raising=False)
     calls = []
     monkeypatch.setattr(forkserver, "context", lambda method: calls.append(method))
     start_fork_server_early(argv)
@@ -416,6 +468,23 @@ def test_a_campaign_starts_its_fork_server_before_its_command_line_is_parsed(mon
     monkeypatch.setenv("STORESEP_START_METHOD", "bogus")  # named later by the command, not here
     start_fork_server_early(["campaign"])
     assert len(calls) == (1 if starts else 0)
+
+
+def test_a_wrong_campaign_command_line_does_not_wait_for_the_early_fork_server(tmp_path):
+    """The fork server starts before the command line is read; a command line argparse refuses
+    ends it with the command, so a reader of the output (a pipe) sees the end at once, not when
+    the server has finished importing."""
+    cmd = [sys.executable, "-m", "orchestrator", "campaign", str(tmp_path), "--workers", "zz"]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=60)
+    took = time.perf_counter() - t0  # capture_output: until the last holder of the pipes closes them
+    assert proc.returncode == 2 and "--workers" in proc.stderr and "Traceback" not in proc.stderr
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import orchestrator.studies.executors, orchestrator.cosim.simulator, "
+                    "orchestrator.case.loader, scipy.interpolate"], cwd=ROOT, env=env, check=True, timeout=60)
+    server_imports = time.perf_counter() - t0
+    assert took < 0.6 * server_imports, (took, server_imports)  # ~0.15 measured; ~1.1 before the stop
 
 
 def test_the_fork_server_alone_takes_the_quick_exit(tmp_path):
@@ -632,38 +701,45 @@ def _big(case_ref, task):
     return {**task, "status": "ok", "reason": "", "summary": {"pad": "x" * 20000}, "pid": os.getpid()}
 
 
-def test_a_chunk_comes_back_through_the_spool_in_one_atomic_message(tmp_path, monkeypatch):
+def test_a_chunk_comes_back_through_the_spool_in_one_atomic_message(tmp_path):
     """A pool task's records go through a file of the spool folder, and the pipe carries only its
     name: a message far under PIPE_BUF, one write the kernel cannot cut, so a worker killed while
     sending leaves a whole message or none (executors.py, "the way back").  The records come back
-    as sent, each file is removed when read, the folder at close, and a dead campaign's folder
-    when a new one is made (a live one's is kept)."""
+    as sent; each file is removed once its records are in, the folder at close, and a dead
+    campaign's folder when a new one is made (a live one's is kept).  A worker that cannot write
+    its file answers with a short error, never with the records through the pipe."""
     import pickle
     import select
-    import tempfile
 
     from concurrent.futures.process import _ResultItem
 
     from orchestrator.studies import executors as ex
 
-    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     tasks = [{"run_id": f"{i:064d}", "stage": "x", "label": "l", "point": "p", "condition": {}, "meta": {}}
              for i in range(16)]
-    spool = ex.make_spool()
+    spool = ex.make_spool(str(tmp_path))
     res = ex.run_chunk(_big, CaseRef("/nonexistent-case"), tasks, spool)
     assert isinstance(res, str) and Path(res).parent == Path(spool)
     blob = Path(res).read_bytes()
     assert len(blob) > 16 * 20000 and len(pickle.dumps(_ResultItem(1, result=res))) < select.PIPE_BUF
-    assert ex.decode_records(ex.spool_take(res)) == [_big(None, t) for t in tasks] and not Path(res).exists()
+    assert ex.decode_records(ex.spool_take(res)) == [_big(None, t) for t in tasks]
+    ex.spool_discard(res)
+    assert not Path(res).exists()
     assert ex.spool_take(blob) is blob  # a result without a spool: the bytes themselves
+
+    err = ex.run_chunk(_big, CaseRef("/nonexistent-case"), tasks, str(tmp_path / "gone"))
+    assert isinstance(err, tuple) and len(pickle.dumps(_ResultItem(1, result=err))) < select.PIPE_BUF
+    with pytest.raises(OSError, match="could not write its records"):
+        ex.spool_take(err)
 
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
                           text=True).stdout.strip()
     (tmp_path / f"{ex.SPOOL_PREFIX}{dead}_abc").mkdir()
-    ex.make_spool()
+    ex.make_spool(str(tmp_path))
     assert not (tmp_path / f"{ex.SPOOL_PREFIX}{dead}_abc").exists() and Path(spool).is_dir()  # ours: alive
 
     pool = LocalPoolExecutor(2, fn=_big)
+    folder = None
     try:
         got = list(pool.map_unordered(CaseRef("/nonexistent-case"), tasks))
         folder = Path(pool._spool)
@@ -671,7 +747,7 @@ def test_a_chunk_comes_back_through_the_spool_in_one_atomic_message(tmp_path, mo
         assert all(r["summary"]["pad"] == "x" * 20000 for r in got) and not list(folder.iterdir())
     finally:
         pool.close()
-    assert not folder.exists()
+    assert folder is not None and not folder.exists()
 
 
 _STANDIN_KILL = """
