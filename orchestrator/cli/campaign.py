@@ -66,9 +66,10 @@ def start_fork_server_early(argv: list[str]) -> None:
     nothing; ``_early_executor`` does the rest.  A command line that turns out wrong leaves an
     idle server, which ``stop_early_fork_server`` ends with the command (it would otherwise hold
     the command's output open until its imports end)."""
-    if not argv or argv[0] != "campaign":
+    words = [a for a in argv if not a.startswith("-")]
+    if not words or words[0] != "campaign":  # the command, after any option of the program's own
         return
-    for a in argv[1:]:
+    for a in argv[argv.index("campaign") + 1:]:
         if a == "-h" or any(_is_flag(a, f) for f in ("--help", "--serial", "--scheduler")):
             return
     try:
@@ -76,24 +77,36 @@ def start_fork_server_early(argv: list[str]) -> None:
 
         from ..studies import forkserver
 
-        if forkserver.default_start_method() == "forkserver":
-            forkserver.context("forkserver")
-            pid = getattr(getattr(mp_forkserver, "_forkserver", None), "_forkserver_pid", None)
-            if pid:
-                _EARLY_SERVER.append(pid)
+        if forkserver.default_start_method() != "forkserver":
+            return
+        server = getattr(mp_forkserver, "_forkserver", None)
+        before = getattr(server, "_forkserver_pid", None)
+        forkserver.context("forkserver")
+        pid = getattr(server, "_forkserver_pid", None)
+        if pid and pid != before:  # this call started it: this command may end it
+            _EARLY_SERVER.append(pid)
     except Exception:  # a bad STORESEP_START_METHOD: named by the command itself
         pass
 
 
 def stop_early_fork_server() -> None:
-    """At the command's end (its pools are closed by then): the early fork server ended at once,
-    rather than when it has finished importing."""
+    """At the command's end (its pools are closed by then): the fork server that
+    ``start_fork_server_early`` started, if it is still the one multiprocessing uses, ended at
+    once (not when it has finished importing), reaped, and forgotten by multiprocessing (a pool
+    made later starts a new one)."""
     import signal
+    from multiprocessing import forkserver as mp_forkserver
 
+    server = getattr(mp_forkserver, "_forkserver", None)
     while _EARLY_SERVER:
+        pid = _EARLY_SERVER.pop()
         try:
-            os.kill(_EARLY_SERVER.pop(), signal.SIGTERM)
-        except OSError:
+            with server._lock:
+                if server._forkserver_pid != pid:  # another server now, or none: not ours to end
+                    continue
+                os.kill(pid, signal.SIGTERM)
+                server._stop_unlocked()  # closes its pipe, reaps it, removes its socket
+        except (OSError, AttributeError, ChildProcessError):
             pass
 
 

@@ -149,8 +149,12 @@ def run_chunk(fn, case_ref: CaseRef, tasks: list[dict], spool: str | None = None
     """A local pool's task: ``fn(case_ref, task)`` for each task in turn (fn: execute_task, or a
     test's stand-in); never raises when fn does not.  The records as ``encode_records``; with a
     ``spool`` folder, the name of the file in it that holds them (``spool_put``)."""
-    blob = encode_records(tasks, [fn(case_ref, t) for t in tasks])
-    return blob if spool is None else spool_put(spool, blob)
+    if spool is None:
+        return encode_records(tasks, [fn(case_ref, t) for t in tasks])
+    try:
+        return spool_put(spool, encode_records(tasks, [fn(case_ref, t) for t in tasks]))
+    except Exception as exc:  # a stand-in that raises, no memory: a short answer, not a traceback
+        return _spool_error(f"{type(exc).__name__}: {exc}")
 
 
 # -- the way back from a pool worker --------------------------------------------------
@@ -166,8 +170,18 @@ def run_chunk(fn, case_ref: CaseRef, tasks: list[dict], spool: str | None = None
 # of the campaign process; a process removes those of dead campaigns when it makes its own.
 
 SPOOL_PREFIX = "storesep_spool_"
-SPOOL_ERROR = "storesep-spool-error"  # a worker's answer when it could not write its file
+SPOOL_ERROR = "storesep-spool-error"  # a worker's answer when its chunk has no file to show
 _SPOOLED = 0
+
+
+class ChunkFailed(Exception):
+    """A pool task that could not hand its records back (spool_take); str: the reason."""
+
+
+def _spool_error(reason: str) -> tuple:
+    """(SPOOL_ERROR, reason) with the reason cut to 1000 bytes of UTF-8: with the path of the
+    longest temporary folder the message stays under PIPE_BUF."""
+    return (SPOOL_ERROR, reason.encode("utf-8", "replace")[:1000].decode("utf-8", "ignore"))
 
 
 def make_spool(base: str | None = None) -> str:
@@ -194,16 +208,16 @@ def spool_put(spool: str, blob: bytes) -> str | tuple:
             os.unlink(path)
         except OSError:
             pass
-        return (SPOOL_ERROR, f"the worker could not write its records to {path}: {type(exc).__name__}: {exc}"[:1000])
+        return _spool_error(f"the worker could not write its records to {path}: {type(exc).__name__}: {exc}")
     return path
 
 
 def spool_take(result) -> bytes:
     """In the campaign: a pool task's result as the bytes of ``encode_records``, a spooled one
     read from its file (removed by ``spool_discard`` once the records are safe, or with the
-    folder); raises OSError for a worker that could not write it."""
+    folder); raises ChunkFailed for a worker that could not write it."""
     if isinstance(result, tuple) and result and result[0] == SPOOL_ERROR:
-        raise OSError(result[1])
+        raise ChunkFailed(result[1])
     if not isinstance(result, str):
         return result
     with open(result, "rb") as f:
@@ -407,43 +421,60 @@ class LocalPoolExecutor:
         """``start(case_ref)`` from a thread.  With "forkserver" a pool's first fork waits until the
         server has imported the release path (about half a second; cli/campaign.py starts it
         first thing); the workers are forked the moment it is ready and load the case while this
-        process spends that time on its own imports and the tasks.  A ``start`` made meanwhile
-        does not wait: the thread does it after its own (``_pending``).  Every other method waits
-        for the thread first; should it fail, the next ``start`` or ``map_unordered`` starts the
-        pool again and raises there."""
-        self._join_starter()
+        process spends that time on its own imports and the tasks.  A ``start`` (or another
+        ``start_in_background``) made meanwhile does not wait: the thread does it after its own
+        (``_pending``).  Every other method waits for the thread first; should it fail, the next
+        ``start`` or ``map_unordered`` starts the pool again and raises there."""
         with self._start_lock:
+            if self._starting:
+                self._pending.append((case_ref, None))
+                return
+        self._join_starter()  # one that has finished (it no longer takes the lock)
+        with self._start_lock:
+            if self._starting:  # another thread started one meanwhile
+                self._pending.append((case_ref, None))
+                return
+            t = threading.Thread(target=self._start_in_thread, args=(case_ref,), daemon=True,
+                                 name="storesep-pool-start")
             self._starting, self._pending = True, []
-        self._starter = threading.Thread(target=self._start_in_thread, args=(case_ref,), daemon=True,
-                                         name="storesep-pool-start")
-        self._starter.start()
+            try:
+                t.start()
+            except BaseException:
+                self._starting = False
+                raise
+            self._starter = t  # started: whoever joins it now can
 
     def _start_in_thread(self, case_ref: CaseRef):
         """The thread of start_in_background: the pool started, then each ``start`` asked for
-        while it ran.  It never joins a thread and never waits for one: ``close`` and every
-        other method can wait for it."""
+        while it ran.  It never joins a thread and never waits for one (it takes ``_start_lock``
+        only for its bookkeeping): ``close`` and every other method can wait for it."""
         warm = None
+        done = False
         try:
             while True:
                 self._start_now(case_ref, warm)
                 with self._start_lock:
                     if not self._pending:
-                        self._starting = False
+                        self._starting, done = False, True
                         return
                     case_ref, warm = self._pending.pop(0)
         except Exception as exc:
             logger.debug(f"the pool's early start failed ({type(exc).__name__}: {exc}); it starts again when used")
-            with self._start_lock:
-                if self._pending:  # the pool started again later warms these in its initializer
-                    self._warm = self._pending[-1][1]
-                self._starting, self._pending = False, []
             self._drop_pool()
+        finally:
+            if not done:  # failed (or stopped by anything else): the pool starts again when used
+                with self._start_lock:
+                    if self._pending:  # and warms these in its workers' initializer
+                        self._warm = self._pending[-1][1]
+                    self._starting, self._pending = False, []
 
     def _join_starter(self):
         t = self._starter
         if t is not None and t is not threading.current_thread():
             t.join()
-            self._starter = None
+            with self._start_lock:
+                if self._starter is t:  # not a newer one started meanwhile
+                    self._starter = None
 
     def start(self, case_ref: CaseRef, warm=None):
         """Start every worker now (they load the case, instantiate the FMUs and warm
@@ -545,7 +576,8 @@ class LocalPoolExecutor:
                         broken += inflight.pop(fut)
                         continue
                     except Exception as exc:  # a chunk that cannot come back or be read: recorded, not raised
-                        recs = [failed_record(t, f"{type(exc).__name__}: {exc}", retry=True) for t in inflight[fut]]
+                        why = str(exc) if isinstance(exc, ChunkFailed) else f"{type(exc).__name__}: {exc}"
+                        recs = [failed_record(t, why, retry=True) for t in inflight[fut]]
                     ready.extend(recs)  # before the future leaves inflight: an interrupt salvages them
                     spool_discard(res)  # after: an interrupt before this reads the file again
                     for t in inflight.pop(fut):

@@ -404,12 +404,15 @@ def test_the_pool_started_in_the_background_does_not_hold_up_the_caller():
         ex.start(ref, warm=[{"mach": 0.8}])
         ex.start(ref, warm=[{"mach": 0.9}])
         returned_first = not proceeded  # both came back while the server was still "importing"
+        queued = [w for _, w in ex._pending]  # for the start thread, the only one
+        starters = [t for t in threading.enumerate() if t.name.startswith("storesep-pool")]
         gate.set()
         got = _in_a_thread(lambda: list(ex.map_unordered(ref, tasks)))
     finally:
         gate.set()
         _in_a_thread(ex.close)
     assert returned_first and proceeded
+    assert queued == [[{"mach": 0.8}], [{"mach": 0.9}]] and len(starters) == 1
     assert sorted(r["run_id"] for r in got) == [t["run_id"] for t in tasks] and ex._warm == [{"mach": 0.9}]
 
 
@@ -446,6 +449,7 @@ def test_a_pool_whose_early_start_failed_starts_again_when_used():
 @pytest.mark.parametrize("argv, starts", [
     (["campaign", "cases/f16_spice", "--workers", "2"], True),
     (["campaign"], True),
+    (["-v", "campaign", "x"], True),
     (["campaign", "x", "--store-fmu", "s.fmu"], True),
     (["campaign", "--serial"], False),
     (["campaign", "--ser"], False),  # argparse's abbreviation
@@ -457,17 +461,43 @@ def test_a_pool_whose_early_start_failed_starts_again_when_used():
     ([], False),
 ])
 def test_a_campaign_starts_its_fork_server_before_its_command_line_is_parsed(monkeypatch, argv, starts):
-    from orchestrator.cli.campaign import start_fork_server_early
+    """... and ends it with the command, only if it started it and multiprocessing still uses it."""
+    import multiprocessing.forkserver as mp_forkserver
+    import types
+
+    from orchestrator.cli import campaign as cli_campaign
     from orchestrator.studies import forkserver
 
     monkeypatch.delenv("STORESEP_START_METHOD", raising=False)
+    stopped, killed = [], []
+    fake = types.SimpleNamespace(_forkserver_pid=None, _lock=threading.Lock(),
+                                 _stop_unlocked=lambda: stopped.append(fake._forkserver_pid))
+    monkeypatch.setattr(mp_forkserver, "_forkserver", fake)
+    monkeypatch.setattr(cli_campaign, "_EARLY_SERVER", [])
+    monkeypatch.setattr(os, "kill", lambda pid, sig: killed.append((pid, sig)))
     calls = []
-    monkeypatch.setattr(forkserver, "context", lambda method: calls.append(method))
-    start_fork_server_early(argv)
+
+    def context(method):
+        calls.append(method)
+        fake._forkserver_pid = fake._forkserver_pid or 4242  # "started" once
+
+    monkeypatch.setattr(forkserver, "context", context)
+    cli_campaign.start_fork_server_early(argv)
     assert calls == (["forkserver"] if starts else [])
+    assert cli_campaign._EARLY_SERVER == ([4242] if starts else [])
+    cli_campaign.stop_early_fork_server()
+    assert killed == ([(4242, signal.SIGTERM)] if starts else []) and stopped == ([4242] if starts else [])
+
+    fake._forkserver_pid = 777  # a server someone else started: not this command's to end
+    cli_campaign.start_fork_server_early(["campaign"])
+    assert cli_campaign._EARLY_SERVER == []
+    cli_campaign._EARLY_SERVER[:] = [4242]  # ours, but multiprocessing now uses another: left alone
+    cli_campaign.stop_early_fork_server()
+    assert len(killed) == (1 if starts else 0) and not cli_campaign._EARLY_SERVER
     monkeypatch.setenv("STORESEP_START_METHOD", "bogus")  # named later by the command, not here
-    start_fork_server_early(["campaign"])
-    assert len(calls) == (1 if starts else 0)
+    n = len(calls)
+    cli_campaign.start_fork_server_early(["campaign"])
+    assert len(calls) == n
 
 
 def test_a_wrong_campaign_command_line_does_not_wait_for_the_early_fork_server(tmp_path):
@@ -701,6 +731,10 @@ def _big(case_ref, task):
     return {**task, "status": "ok", "reason": "", "summary": {"pad": "x" * 20000}, "pid": os.getpid()}
 
 
+def _raises_long(case_ref, task):
+    raise ValueError("é" * 5000)  # 10 kB of UTF-8
+
+
 def test_a_chunk_comes_back_through_the_spool_in_one_atomic_message(tmp_path):
     """A pool task's records go through a file of the spool folder, and the pipe carries only its
     name: a message far under PIPE_BUF, one write the kernel cannot cut, so a worker killed while
@@ -729,8 +763,12 @@ def test_a_chunk_comes_back_through_the_spool_in_one_atomic_message(tmp_path):
 
     err = ex.run_chunk(_big, CaseRef("/nonexistent-case"), tasks, str(tmp_path / "gone"))
     assert isinstance(err, tuple) and len(pickle.dumps(_ResultItem(1, result=err))) < select.PIPE_BUF
-    with pytest.raises(OSError, match="could not write its records"):
+    with pytest.raises(ex.ChunkFailed, match="could not write its records"):
         ex.spool_take(err)
+    boom = ex.run_chunk(_raises_long, CaseRef("/nonexistent-case"), tasks, spool)  # no traceback back
+    assert isinstance(boom, tuple) and len(pickle.dumps(_ResultItem(1, result=boom))) < select.PIPE_BUF
+    with pytest.raises(ex.ChunkFailed, match="^ValueError: é+$"):
+        ex.spool_take(boom)
 
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
                           text=True).stdout.strip()
