@@ -365,6 +365,12 @@ def test_the_start_method_is_chosen_or_refused_by_name(monkeypatch):
     assert default_start_method() == "forkserver"  # on Linux
 
 
+def _stand_in_tasks(n: int) -> list[dict]:
+    """n tasks for the stand-in releases (no case behind them)."""
+    return [{"run_id": f"{i:064d}", "stage": "x", "label": "l", "point": "p", "condition": {}, "meta": {}}
+            for i in range(n)]
+
+
 def _in_a_thread(fn, timeout=60.0):
     """fn() in a daemon thread; its result, or an AssertionError if it has not returned in time
     (a deadlock fails the test instead of hanging the suite)."""
@@ -397,8 +403,7 @@ def test_the_pool_started_in_the_background_does_not_hold_up_the_caller():
     ex = LocalPoolExecutor(1, fn=_ok)
     gate, proceeded = _gated(ex)
     ref = CaseRef("/nonexistent-case")
-    tasks = [{"run_id": f"{i:064d}", "stage": "x", "label": "l", "point": "p", "condition": {}, "meta": {}}
-             for i in range(3)]
+    tasks = _stand_in_tasks(3)
     try:
         ex.start_in_background(ref)
         ex.start(ref, warm=[{"mach": 0.8}])
@@ -432,8 +437,7 @@ def test_a_pool_whose_early_start_failed_starts_again_when_used():
 
     ex.prestart = failing_once
     ref = CaseRef("/nonexistent-case")
-    tasks = [{"run_id": f"{i:064d}", "stage": "x", "label": "l", "point": "p", "condition": {}, "meta": {}}
-             for i in range(2)]
+    tasks = _stand_in_tasks(2)
     try:
         ex.start_in_background(ref)
         ex.start(ref, warm=[{"mach": 0.9}])
@@ -749,8 +753,7 @@ def test_a_chunk_comes_back_through_the_spool_in_one_atomic_message(tmp_path):
 
     from orchestrator.studies import executors as ex
 
-    tasks = [{"run_id": f"{i:064d}", "stage": "x", "label": "l", "point": "p", "condition": {}, "meta": {}}
-             for i in range(16)]
+    tasks = _stand_in_tasks(16)
     spool = ex.make_spool(str(tmp_path))
     res = ex.run_chunk(_big, CaseRef("/nonexistent-case"), tasks, spool)
     assert isinstance(res, str) and Path(res).parent == Path(spool)
@@ -854,8 +857,7 @@ def test_a_record_no_json_can_hold_fails_alone_and_odd_strings_come_back():
     exactly (json writes them, marked), and so does the store's copy."""
     from orchestrator.studies.executors import decode_records, encode_records
 
-    tasks = [{"run_id": f"{i:064d}", "stage": "x", "label": "l", "point": "p", "condition": {}, "meta": {}}
-             for i in range(3)]
+    tasks = _stand_in_tasks(3)
     recs = [{**tasks[0], "status": "ok", "summary": {"path": "/data/caf\udce9/Store6DOF.fmu"}},
             {**tasks[1], "status": "ok", "summary": {"odd": {1, 2}}},
             {**tasks[2], "status": "ok", "summary": {"n": 2 ** 70 + 1}}]
