@@ -791,6 +791,31 @@ def test_a_chunk_comes_back_through_the_spool_in_one_atomic_message(tmp_path):
     assert folder is not None and not folder.exists()
 
 
+def _raises_for_bad(case_ref, task):
+    if task["label"] == "bad":
+        raise ValueError("a stand-in that raises")
+    return _ok(case_ref, task)
+
+
+def test_a_chunk_that_raises_in_its_worker_is_recorded_failed_and_the_rest_runs():
+    """A pool task whose release raises (a stand-in: execute_task itself never does) answers with
+    the short (SPOOL_ERROR, reason): its chunk's releases are recorded failed, to run again, with
+    that reason, and every other chunk comes back."""
+    tasks = _stand_in_tasks(40)
+    tasks[7]["label"] = "bad"
+    ex = LocalPoolExecutor(2, fn=_raises_for_bad)
+    try:
+        got = {r["run_id"]: r for r in _in_a_thread(lambda: list(ex.map_unordered(CaseRef("/nonexistent-case"),
+                                                                                   tasks)))}
+    finally:
+        _in_a_thread(ex.close)
+    assert set(got) == {t["run_id"] for t in tasks}
+    failed = [r for r in got.values() if r["status"] == "failed"]
+    assert tasks[7]["run_id"] in {r["run_id"] for r in failed} and len(failed) == ex.chunk_size(40)
+    assert all(r["retry"] and r["reason"] == "ValueError: a stand-in that raises" for r in failed)
+    assert sum(r["status"] == "ok" for r in got.values()) == 40 - len(failed)
+
+
 _STANDIN_KILL = """
 import os
 import signal
