@@ -9,6 +9,40 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 
 
+# -- the end of the session: the same quick exit as the command line (cli/main.py console_main) --
+# The suite loads pythonfmu FMUs into this process (tests/cosim/test_foreign_fmu.py and
+# test_compiled_loop.py).  Their libraries cannot be unloaded (C++ unique symbols: NODELETE), and
+# what they still hold is freed by the C library's exit after the interpreter has finalised:
+# about one full run in ten (2026-12-24: 1 of ~10) ended, after "N passed", in glibc's
+# "corrupted double-linked list" and exit 134, a crash of no test.  So once pytest has said
+# everything (trylast: after every other plugin's unconfigure), the exit handlers run (FMU
+# instances closed, folders removed) while the interpreter is whole, the streams are flushed,
+# and the process ends with the session's status.
+
+_SESSION_STATUS: list = []
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _SESSION_STATUS.append(int(exitstatus))
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    import atexit
+    import os
+    import sys
+
+    if not _SESSION_STATUS or hasattr(config, "workerinput"):  # no session (a usage error), or an xdist worker
+        return
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(_SESSION_STATUS[-1])
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _own_disk_cache(tmp_path_factory):
     """The tests start from an empty disk cache of their own (core/cache.py), inherited by the
