@@ -271,7 +271,7 @@ def output_folder(path: str | Path):
 def remove_dead_owners(folder: str | Path, prefix: str, pid_field: int) -> int:
     """Remove the folders ``<folder>/<prefix><fields joined by _>`` whose owner, the pid in field
     ``pid_field``, is no longer running (a killed process leaves its own behind); returns how many.
-    For the FMU extraction folders and the pool's spool (cosim/fmu.py, studies/executors.py)."""
+    For the FMU extraction folders and the pool's spool (cosim/fmu.py, studies/handback.py)."""
     n = 0
     for p in Path(folder).glob(f"{prefix}*"):
         parts = p.name[len(prefix):].split("_")

@@ -716,7 +716,7 @@ def test_a_chunk_of_records_comes_back_as_it_was_sent():
     the same records, floats to the bit and signed zero included, failed records too; the
     line of a record is the one the store writes."""
     from orchestrator.core.files import json_line
-    from orchestrator.studies.executors import decode_records, encode_records, failed_record
+    from orchestrator.studies.handback import decode_records, encode_records, failed_record
 
     task = {"run_id": "ab" + "0" * 62, "stage": "x", "label": "l", "point": "p", "condition": {"mach": 0.95}, "meta": {}}
     recs = [{**task, "status": "ok", "summary": {"d_min_in": 5.809069160742305, "t": 1e-05, "z": -0.0,
@@ -742,7 +742,7 @@ def _raises_long(case_ref, task):
 def test_a_chunk_comes_back_through_the_spool_in_one_atomic_message(tmp_path):
     """A pool task's records go through a file of the spool folder, and the pipe carries only its
     name: a message far under PIPE_BUF, one write the kernel cannot cut, so a worker killed while
-    sending leaves a whole message or none (executors.py, "the way back").  The records come back
+    sending leaves a whole message or none (studies/handback.py).  The records come back
     as sent; each file is removed once its records are in, the folder at close, and a dead
     campaign's folder when a new one is made (a live one's is kept).  A worker that cannot write
     its file answers with a short error, never with the records through the pipe."""
@@ -751,7 +751,7 @@ def test_a_chunk_comes_back_through_the_spool_in_one_atomic_message(tmp_path):
 
     from concurrent.futures.process import _ResultItem
 
-    from orchestrator.studies import executors as ex
+    from orchestrator.studies import handback as ex
 
     tasks = _stand_in_tasks(16)
     spool = ex.make_spool(str(tmp_path))
@@ -880,7 +880,7 @@ def test_a_record_no_json_can_hold_fails_alone_and_odd_strings_come_back():
     """A stand-in's record that JSON cannot hold (a set) becomes its task's failed record, not the
     chunk's; a path of non-UTF-8 bytes (a lone surrogate) and an integer beyond 64 bits come back
     exactly (json writes them, marked), and so does the store's copy."""
-    from orchestrator.studies.executors import decode_records, encode_records
+    from orchestrator.studies.handback import decode_records, encode_records
 
     tasks = _stand_in_tasks(3)
     recs = [{**tasks[0], "status": "ok", "summary": {"path": "/data/caf\udce9/Store6DOF.fmu"}},
