@@ -5,10 +5,10 @@ A pool worker's result reaches the campaign as one message on the pool's result 
 writes a message above 16 KiB in two writes (Connection.send_bytes: its length, then its body),
 and the kernel can cut one above PIPE_BUF (4 KiB) when the pipe is full.  A worker killed
 between two writes leaves half a message: the pool's manager thread waits for the rest forever
-and never notices the dead worker, and the campaign hangs (the killed-worker test did, in 1 of
-8 runs on a loaded machine; a chunk's records are ~3 KB a release).  So the records go through
-a file of the pool's spool folder, and the message is the file's name: one write of a few
-hundred bytes, which POSIX makes atomic on a pipe.  A worker killed at any point leaves a whole
+and never notices the dead worker, and the campaign hangs (the killed-worker test did, once
+in the test suite and once in about 45 runs on a loaded machine; a chunk's records are ~3 KB a
+release).  So the records go through a file of the pool's spool folder, and the message is the
+file's name: one write of a few hundred bytes, which POSIX makes atomic on a pipe.  A worker killed at any point leaves a whole
 message or none, and the pool sees its death.  The folder is <tmp>/storesep_spool_<pid>_* of
 the campaign process; a process removes those of dead campaigns when it makes its own.
 """
@@ -23,12 +23,10 @@ from ..core.files import json_line, json_safe, read_json_line, remove_dead_owner
 from .tasks import FORMAT_VERSION, CaseRef
 
 
-def run_chunk(fn, case_ref: CaseRef, tasks: list[dict], spool: str | None = None) -> bytes | str:
+def run_chunk(fn, case_ref: CaseRef, tasks: list[dict], spool: str) -> str | tuple:
     """A local pool's task: ``fn(case_ref, task)`` for each task in turn (fn: execute_task, or a
-    test's stand-in); never raises when fn does not.  The records as ``encode_records``; with a
-    ``spool`` folder, the name of the file in it that holds them (``spool_put``)."""
-    if spool is None:
-        return encode_records(tasks, [fn(case_ref, t) for t in tasks])
+    test's stand-in); never raises.  The name of the file of ``spool`` that holds the records
+    (``encode_records``, ``spool_put``), or (SPOOL_ERROR, why)."""
     try:
         return spool_put(spool, encode_records(tasks, [fn(case_ref, t) for t in tasks]))
     except Exception as exc:  # a stand-in that raises, no memory: a short answer, not a traceback
