@@ -42,6 +42,16 @@ def _stl_files(raw, base: Path) -> list[Path]:
     return sorted(set(found))
 
 
+def stl_files(geometry_file: str | Path) -> list[Path]:
+    """The STL files a geometry file names (in any variant), for the case's fingerprint; none when
+    it cannot be read or parsed (loading the case says why)."""
+    path = Path(geometry_file)
+    try:
+        return _stl_files(_parsed(path.read_text(encoding="utf-8")), path.parent)
+    except (OSError, ValueError):
+        return []
+
+
 def build_geometry_cached(geometry_file: str | Path, span: str | None = None, canards: str | None = None,
                           wing_variant: str | None = None, with_tank: bool = True):
     """``spec.build_geometry(geometry_file, ...)``, from the cache when it holds the same inputs."""

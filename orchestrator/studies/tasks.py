@@ -8,7 +8,7 @@ own), a label, the envelope point it belongs to, and the full condition dict
     case name, case fingerprint, effective [simulation], stage, condition
 
 The *fingerprint* is the SHA-256 of every file the case's physics reads (case.toml,
-ejector curve, geometry, every aero table its configurations, spans and canards
+ejector curve, geometry and the STL files it names, every aero table its configurations, spans and canards
 name), of the two FMU files in their roles (the case's, or the ones swapped in with
 ``--store-fmu``/``--ejector-fmu``: ``CaseRef``), and of every module of the physics
 packages (core, physics, geometry, case, cosim).  Change any of them and every run is
@@ -54,7 +54,10 @@ def case_files(case) -> list[Path]:
     """Every data file the case's physics reads (see the module docstring; the FMUs: ``fmu_files``)."""
     from ..case.loader import replace_condition
 
-    files = {Path(case.file), Path(case.folder) / case.spec.ejector.curve, Path(case.geometry_file)}
+    from ..geometry.cached import stl_files
+
+    files = {Path(case.file), Path(case.folder) / case.spec.ejector.curve, Path(case.geometry_file),
+             *stl_files(case.geometry_file)}
     sp = case.spec
     for conf in sp.configurations:
         for span in sp.geometry.spans:

@@ -31,7 +31,7 @@ from orchestrator.core.errors import InputError
 from orchestrator.studies.store import LOG_NAME, ResultStore
 from orchestrator.studies.table import build_table
 from orchestrator.studies.superposition import superpose
-from orchestrator.studies.tasks import CaseRef, case_fingerprint, run_identifier
+from orchestrator.studies.tasks import CaseRef, case_files, case_fingerprint, run_identifier
 
 ROOT = Path(__file__).resolve().parents[2]
 SPICE = ROOT / "cases" / "f16_spice"
@@ -120,6 +120,27 @@ def test_fingerprint_follows_the_case_data(small_case, tmp_path):
     assert case_fingerprint(load_case(copy)) == fp  # files the physics does not read do not count
     table = copy / "aero" / "carriage_tank_S0_X4.csv"
     table.write_text(table.read_text() + "\n")
+    assert case_fingerprint(load_case(copy)) != fp
+
+
+STL_FACET = "facet normal 0 0 1\n outer loop\n  vertex {0} 0 0\n  vertex 0 1 0\n  vertex 0 0 1\n endloop\nendfacet\n"
+
+
+def test_fingerprint_follows_the_stl_files_the_geometry_names(small_case, tmp_path):
+    """An aircraft part made of an STL file: editing the STL is a change of the case's data, so
+    every stored run of the old file is a different run (the STL is read for the geometry)."""
+    copy = tmp_path / "c"
+    shutil.copytree(small_case, copy)
+    stl = copy / "parts" / "fairing.stl"
+    stl.parent.mkdir()
+    stl.write_text("solid f\n" + STL_FACET.format(5.0) + "endsolid f\n")
+    geometry = copy / "geometry.toml"
+    geometry.write_text(geometry.read_text() + '\n[[aircraft.parts.shapes]]\nkind = "stl"\nname = "fairing"\n'
+                        'path = "parts/fairing.stl"\n')
+    case = load_case(copy)
+    assert stl in case_files(case)
+    fp = case_fingerprint(case)
+    stl.write_text("solid f\n" + STL_FACET.format(6.0) + "endsolid f\n")
     assert case_fingerprint(load_case(copy)) != fp
 
 
