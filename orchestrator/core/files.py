@@ -17,11 +17,13 @@ lines (:func:`json_line`) are written by orjson: the same values, compact.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 import os
 import secrets
 import shutil
+import socket
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -268,16 +270,41 @@ def output_folder(path: str | Path):
         raise
 
 
+_SCOPE: list = []
+
+
+def _pid_scope() -> str:
+    """Where this process's pid means this process: a short hash of the host name and, on Linux,
+    of the pid namespace (two containers sharing a /tmp bind mount, or two hosts sharing a
+    folder, each have their own pid 1234)."""
+    if not _SCOPE:
+        try:
+            ns = str(os.stat("/proc/self/ns/pid").st_ino)
+        except OSError:
+            ns = ""
+        _SCOPE.append(hashlib.sha256(f"{socket.gethostname()}\0{ns}".encode()).hexdigest()[:8])
+    return _SCOPE[0]
+
+
+def owner_tag() -> str:
+    """The owner field of a folder ``remove_dead_owners`` may remove: ``<pid>-<scope>``, this
+    process's pid and where that pid is its own (``_pid_scope``)."""
+    return f"{os.getpid()}-{_pid_scope()}"
+
+
 def remove_dead_owners(folder: str | Path, prefix: str, pid_field: int) -> int:
-    """Remove the folders ``<folder>/<prefix><fields joined by _>`` whose owner, the pid in field
-    ``pid_field``, is no longer running (a killed process leaves its own behind); returns how many.
-    For the FMU extraction folders and the pool's spool (cosim/fmu.py, studies/handback.py)."""
+    """Remove the folders ``<folder>/<prefix><fields joined by _>`` whose owner, the ``owner_tag``
+    in field ``pid_field``, is no longer running (a killed process leaves its own behind); returns
+    how many.  An owner of another host or pid namespace is not judged: its pid is not one this
+    process can look up (a folder named with a bare pid, before the tag, is judged by it).  For
+    the FMU extraction folders and the pool's spool (cosim/fmu.py, studies/handback.py)."""
     n = 0
     for p in Path(folder).glob(f"{prefix}*"):
         parts = p.name[len(prefix):].split("_")
-        if len(parts) <= pid_field or not parts[pid_field].isdigit() or not p.is_dir():
+        if len(parts) <= pid_field or not p.is_dir():
             continue
-        if process_alive(int(parts[pid_field])):
+        pid, _, scope = parts[pid_field].partition("-")
+        if not pid.isdigit() or (scope and scope != _pid_scope()) or process_alive(int(pid)):
             continue
         shutil.rmtree(p, ignore_errors=True)
         n += 1

@@ -54,7 +54,7 @@ from fmpy.fmi2 import (
 )
 
 from ..core.errors import SimulationError
-from ..core.files import remove_dead_owners
+from ..core.files import owner_tag, remove_dead_owners
 from .contracts import FMUContractError, check_contract
 
 
@@ -177,7 +177,7 @@ def close_open_instances():
             pass
 
 
-# Extraction folders: <tmp>/storesep_fmu_<role>_<pid>_<random>; a process removes those of dead
+# Extraction folders: <tmp>/storesep_fmu_<role>_<owner tag: pid-scope>_<random>; a process removes those of dead
 # processes (a killed campaign worker leaves its own behind) when it loads its first FMU.
 EXTRACT_PREFIX = "storesep_fmu_"
 _STALE_CHECKED = False
@@ -211,7 +211,7 @@ class FMUInstance:
         self._release_ports: dict = {}  # (input names, output names) -> (ports, exchange): release_ports
         self._setup_ports: dict = {}  # parameter names -> the port setup() writes them with
         _remove_stale_extractions()
-        self._tmp = tempfile.mkdtemp(prefix=f"{EXTRACT_PREFIX}{role}_{os.getpid()}_")
+        self._tmp = tempfile.mkdtemp(prefix=f"{EXTRACT_PREFIX}{role}_{owner_tag()}_")
         try:
             self._load(instance_name or role)
         except BaseException as exc:

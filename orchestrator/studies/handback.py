@@ -9,8 +9,9 @@ and never notices the dead worker, and the campaign hangs (the killed-worker tes
 in the test suite and once in about 45 runs on a loaded machine; a chunk's records are ~3 KB a
 release).  So the records go through a file of the pool's spool folder, and the message is the
 file's name: one write of a few hundred bytes, which POSIX makes atomic on a pipe.  A worker killed at any point leaves a whole
-message or none, and the pool sees its death.  The folder is <tmp>/storesep_spool_<pid>_* of
-the campaign process; a process removes those of dead campaigns when it makes its own.
+message or none, and the pool sees its death.  The folder is <tmp>/storesep_spool_<pid>-<scope>_* of
+the campaign process (core/files.py owner_tag); a process removes those of dead campaigns of its
+own host and pid namespace when it makes its own.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import os
 import socket
 import tempfile
 
-from ..core.files import json_line, json_safe, read_json_line, remove_dead_owners
+from ..core.files import json_line, json_safe, owner_tag, read_json_line, remove_dead_owners
 from .tasks import FORMAT_VERSION, CaseRef
 
 
@@ -53,7 +54,7 @@ def make_spool(base: str | None = None) -> str:
     and the stale ones of dead processes there removed."""
     base = base or tempfile.gettempdir()
     remove_dead_owners(base, SPOOL_PREFIX, pid_field=0)
-    return tempfile.mkdtemp(prefix=f"{SPOOL_PREFIX}{os.getpid()}_", dir=base)
+    return tempfile.mkdtemp(prefix=f"{SPOOL_PREFIX}{owner_tag()}_", dir=base)
 
 
 def spool_put(spool: str, blob: bytes) -> str | tuple:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.core.files import (atomic_write, atomic_write_text, canonical_json, json_line, json_safe,
+from orchestrator.core.files import (atomic_write, atomic_write_text, canonical_json, json_line, json_safe, owner_tag,
                                      read_json_line, write_json)
 
 
@@ -206,3 +206,28 @@ def test_durable_fsyncs_the_temporary_and_not_durable_does_not(tmp_path, monkeyp
     atomic_write_text(tmp_path / "n.txt", "not durable", durable=False)
     assert len(synced) == 1
     assert (tmp_path / "n.txt").read_text() == "not durable"
+
+
+def test_a_process_in_another_pid_namespace_does_not_judge_our_folders(tmp_path):
+    """A container sharing /tmp (a bind mount) sees none of this namespace's pids: it must not take
+    our live extraction folder for a dead process's, while it still removes its own dead ones."""
+    import shutil
+    import subprocess
+    import sys
+
+    if shutil.which("unshare") is None:
+        pytest.skip("no unshare(1) to make a pid namespace")
+    mine = tmp_path / f"storesep_fmu_store_{owner_tag()}_x"
+    mine.mkdir()
+    code = ("import sys; from orchestrator.core.files import owner_tag, remove_dead_owners; "
+            "from pathlib import Path; "
+            "Path(sys.argv[1], 'storesep_fmu_store_999999-' + owner_tag().split('-')[1] + '_y').mkdir(); "
+            "print(owner_tag(), remove_dead_owners(sys.argv[1], 'storesep_fmu_', 1))")
+    proc = subprocess.run(["unshare", "--pid", "--fork", "--mount-proc", sys.executable, "-c", code, str(tmp_path)],
+                          capture_output=True, text=True, cwd=Path(__file__).resolve().parents[2], timeout=60)
+    if proc.returncode != 0 and "unshare" in proc.stderr:
+        pytest.skip(f"no pid namespace here: {proc.stderr.strip()[-200:]}")
+    assert proc.returncode == 0, proc.stderr
+    tag, removed = proc.stdout.split()
+    assert tag.split("-")[1] != owner_tag().split("-")[1]  # another namespace, another scope
+    assert removed == "1" and mine.is_dir() and [p.name for p in tmp_path.iterdir()] == [mine.name]

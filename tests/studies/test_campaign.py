@@ -28,6 +28,7 @@ from orchestrator.case.loader import load_case
 from orchestrator.studies.campaign import run_campaign
 from orchestrator.studies.executors import LocalPoolExecutor, SerialExecutor, execute_task
 from orchestrator.core.errors import InputError
+from orchestrator.core.files import owner_tag
 from orchestrator.studies.store import LOG_NAME, ResultStore
 from orchestrator.studies.table import build_table
 from orchestrator.studies.superposition import superpose
@@ -796,9 +797,13 @@ def test_a_chunk_comes_back_through_the_spool_in_one_atomic_message(tmp_path):
 
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
                           text=True).stdout.strip()
-    (tmp_path / f"{ex.SPOOL_PREFIX}{dead}_abc").mkdir()
+    (tmp_path / f"{ex.SPOOL_PREFIX}{dead}_abc").mkdir()  # a bare pid: named before the owner tag
+    (tmp_path / f"{ex.SPOOL_PREFIX}{dead}-{owner_tag().split('-')[1]}_abc").mkdir()
+    elsewhere = tmp_path / f"{ex.SPOOL_PREFIX}{dead}-0badc0de_abc"  # another host or container's
+    elsewhere.mkdir()
     ex.make_spool(str(tmp_path))
-    assert not (tmp_path / f"{ex.SPOOL_PREFIX}{dead}_abc").exists() and Path(spool).is_dir()  # ours: alive
+    assert sorted(p.name for p in tmp_path.glob(f"{ex.SPOOL_PREFIX}{dead}*")) == [elsewhere.name]
+    assert Path(spool).is_dir() and Path(spool).name.startswith(f"{ex.SPOOL_PREFIX}{owner_tag()}_")  # ours: alive
 
     pool = LocalPoolExecutor(2, fn=_big)
     folder = None
@@ -1111,5 +1116,5 @@ def test_workers_die_with_a_killed_campaign_and_leave_no_extraction_folders(smal
     rc, so, se = _finish(_start(small_case, out, "--no-report"))
     assert rc == 3, se
     left = [p for p in Path(tempfile.gettempdir()).glob("storesep_fmu_*")
-            if any(f"_{w}_" in p.name for w in workers) or f"_{proc.pid}_" in p.name]
+            if any(f"_{w}-" in p.name for w in workers) or f"_{proc.pid}-" in p.name]
     assert not left, left
