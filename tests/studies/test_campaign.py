@@ -1077,6 +1077,26 @@ def test_a_killed_worker_is_replaced_and_nothing_is_lost(small_case, reference, 
     _assert_same_table(out, reference)
 
 
+def test_a_killed_fork_server_and_worker_are_replaced_and_nothing_is_lost(small_case, reference, tmp_path):
+    """The pool forks a worker's replacement from its fork server: with the server killed too, a
+    new server is started for it (multiprocessing's ensure_running) and the campaign finishes."""
+    out = tmp_path / "kfs"
+    proc = _start(small_case, out, "--no-report")
+    _wait_stored(out, 3, proc)
+    servers = [k for k, cmd in _children(proc.pid) if "forkserver import main" in cmd]
+    if not servers:
+        pytest.skip("this pool has no fork server (STORESEP_START_METHOD=spawn)")
+    workers = _pool_workers(proc.pid)
+    assert len(workers) == 2, _children(proc.pid)
+    os.kill(servers[0], signal.SIGKILL)
+    os.kill(workers[0], signal.SIGKILL)
+    rc, so, se = _finish(proc)
+    assert rc == 3 and "24 not completed" in so, se
+    manifest = json.loads((out / "campaign.json").read_text())
+    assert manifest["executed_this_session"] == N_RUNS
+    _assert_same_table(out, reference)
+
+
 def test_a_killed_campaign_resumes(small_case, reference, tmp_path):
     out = tmp_path / "kk"
     proc = _start(small_case, out, "--no-report")
