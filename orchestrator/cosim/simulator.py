@@ -22,6 +22,7 @@ from ..case.schema import Condition
 from ..core import cache
 from ..core.provenance import provenance as build_provenance
 from ..core.results import ReleaseSummary
+from ..core.units import INCH
 from ..geometry.clearance import ClearanceModel
 from ..physics import ejection
 from ..physics.aero_data import AeroData
@@ -126,6 +127,15 @@ class ReleaseSimulator:
             self._clearance_cache[key] = ClearanceModel(*self.geometry(cond))
         return self._clearance_cache[key]
 
+    def _swing_radius(self, cond: Condition) -> float:
+        """The largest distance from the store's CG to a point of the store (its pieces in b, whose
+        origin is the CG), m: how far a rotation alone can bring the store back toward a part."""
+        key = ("swing", cond.configuration, cond.span, cond.canards, cond.wing)
+        if key not in self._clearance_cache:
+            pieces = self.geometry(cond)[0]
+            self._clearance_cache[key] = max(float(np.linalg.norm(p.vertices, axis=1).max()) for p in pieces)
+        return self._clearance_cache[key]
+
     def wing_parameters(self, efficiency: float, N: float) -> dict:
         """The ejector's wing parameters for an ejection efficiency at a load factor (physics/ejection.py)."""
         ej = self.case.spec.ejector
@@ -202,6 +212,7 @@ class ReleaseSimulator:
         ej_par = apply_overrides(ej_par, ejector_overrides, self.ejector.vr, self.ejector.causality,
                                  self.ejector.path.name)
         clear = self.clearance_model(cond)
+        check_clear_distance(case, cond, self._swing_radius(cond))
         if aero_data is None:  # the files' paths as the tables carry them (str of case.aero_files)
             tables = case.aero_data(cond)
             aero_tables = [tables.carriage_source, tables.freestream_source]
@@ -294,6 +305,24 @@ def check_substeps(case: Case, ejector: FMUInstance) -> None:
                         f"{MAX_SUBSTEP_PER_TAU:g} x the piston travel time constant tau_travel = {tau:g} s of "
                         f"{ejector.path.name}: the ejector would lose impulse without a word (1.4 % at 1e-3 s); "
                         f"allowed up to {MAX_SUBSTEP_PER_TAU * tau:g} s")
+
+
+def check_clear_distance(case: Case, cond: Condition, swing_radius_m: float) -> None:
+    """Refuse a ``simulation.clear_distance_m`` at which the stop rule's premise fails.
+
+    The release stops, its minimum taken as bracketed, once the store is clear of every part by
+    the clear distance: the premise is that it cannot come back within the criterion.  A rotation
+    about the CG alone brings a point of the store closer by up to its swing radius, so the clear
+    distance must exceed that radius plus the nominal criterion; below it a store still beside
+    its pylon is declared clear (0.1 m: a PASS at 4.6 in at t = 0, where the release reaches
+    2.4 in, a FAIL, at 0.17 s)."""
+    clear = case.spec.simulation.clear_distance_m
+    need = swing_radius_m + case.spec.criteria.nominal_in * INCH
+    if clear < need:
+        raise CaseError(f"{case.file}: field 'simulation.clear_distance_m' = {clear:g} m is less than the store's swing "
+                        f"radius {swing_radius_m:.3f} m (the farthest point of span {cond.span} from its CG) plus the "
+                        f"nominal criterion {case.spec.criteria.nominal_in:g} in: a rotation alone could bring the "
+                        f"store back within the criterion after the stop; allowed >= {need:.3f} m")
 
 
 def _history(recorder: HistoryRecorder, clearance: ClearanceObserver, setup: ReleaseSetup) -> HistoryTable:
