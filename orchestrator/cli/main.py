@@ -20,6 +20,7 @@ from ..core import provenance
 from ..core.errors import EXIT_CODES, EXIT_PIPE, EXIT_SIMULATION, EXIT_USAGE, InputError, SimulationError
 from .args import DEFAULT_CASE, ROOT, add_case_arg, add_condition_args, add_fmu_args
 from .log import add_verbosity_args, configure, level_from_args, to_stderr
+from .outputs import check_command_outputs
 
 
 # -- dispatch: the command modules are imported when chosen (start-up time) --------------
@@ -343,6 +344,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     restore_logging = configure(level_from_args(args))
     try:
+        check_command_outputs(args)  # --out and --workers, before anything is read (cli/outputs.py)
         return args.func(args)
     except InputError as err:  # bad input: named, never a traceback
         to_stderr(f"error: {err}")

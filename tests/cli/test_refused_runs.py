@@ -48,3 +48,59 @@ def test_a_clear_distance_inside_the_stores_swing_is_refused(case, tmp_path, cap
     assert not out.exists()
     assert main(["run", str(SPICE), "--span", "S2", "--t-end", "0.3", "--out", str(tmp_path / "ok"),
                  "--no-report", "-qq"]) == 1  # the case's own 2.0 m: its FAIL
+
+
+def test_a_run_folder_that_holds_the_case_or_an_fmu_is_refused(case, tmp_path, capsys, fmu_paths, monkeypatch):
+    """The run folder is replaced as a whole: with the case inside it, the case was deleted."""
+    before = sorted(p.name for p in case.iterdir())
+    _refused(capsys, ["run", str(case), "--t-end", "0.3", "--out", str(case), "--no-report"],
+             f"--out {case}: holds case {case}", "would delete it")
+    _refused(capsys, ["run", str(case), "--t-end", "0.3", "--out", str(tmp_path), "--no-report"], "holds case")
+    fmu = tmp_path / "mine" / "Store6DOF.fmu"
+    fmu.parent.mkdir()
+    shutil.copy(fmu_paths["store"], fmu)
+    _refused(capsys, ["run", str(case), "--t-end", "0.3", "--store-fmu", str(fmu), "--out", str(fmu.parent),
+                      "--no-report"], "holds --store-fmu")
+    _refused(capsys, ["run", str(case), "--t-end", "0.3", "--out", str(ROOT / "fmus"), "--no-report"],
+             "holds the project's FMUs")
+    assert sorted(p.name for p in case.iterdir()) == before and fmu.is_file()
+    assert main(["run", str(case), "--t-end", "0.3", "--out", str(case / "runs" / "one"), "--no-report", "-qq"]) == 0
+
+
+@pytest.mark.parametrize("out, expect", [("", "--out '': give a folder"), (".", "is the current folder"),
+                                         ("/", "the root"), ("/proc/storesep-x", "cannot be written")])
+def test_a_run_folder_that_cannot_be_replaced_is_refused_before_simulating(case, tmp_path, capsys, monkeypatch,
+                                                                          out, expect):
+    monkeypatch.chdir(tmp_path)
+    _refused(capsys, ["run", str(case), "--t-end", "0.3", "--out", out, "--no-report"], expect)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["case"]
+
+
+def test_every_command_refuses_an_out_of_the_wrong_kind(tmp_path, capsys):
+    """A folder where a file is wanted, a file where a folder is, a place nothing can be made in:
+    exit 2 before anything runs (these were tracebacks after the work, or half-written folders)."""
+    afile = tmp_path / "afile"
+    afile.write_text("hello")
+    cts = SPICE / "cts"
+    folder_commands = [["campaign", "--until", "envelope"], ["montecarlo", "--samples", "8"],
+                       ["boundary", "--configuration", "tank", "--span", "S2"], ["freedrop"],
+                       ["cts", "--trajectory", str(cts / "cts_tank_S1_M095_8000ft.csv"), "--carriage",
+                        str(cts / "carriage_cts_tank_S1_X4.csv")],
+                       ["tune", "--spec", str(SPICE / "flight_test" / "tuning.toml")], ["geometry"]]
+    for cmd in folder_commands:
+        _refused(capsys, [*cmd, "--out", str(afile)], f"--out {afile}: exists and is not a folder")
+        _refused(capsys, [*cmd, "--out", "/proc/storesep-x/y"], "--out /proc/storesep-x/y: cannot be written")
+    for cmd in (["export-ssp"], ["fmu-contract"]):
+        _refused(capsys, [*cmd, "--out", str(tmp_path)], f"--out {tmp_path}: is a folder; give a file")
+        _refused(capsys, [*cmd, "--out", "/proc/storesep-x.ssp"], "cannot be written")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"] and afile.read_text() == "hello"
+
+
+def test_a_worker_count_beyond_four_per_cpu_is_refused(tmp_path, capsys):
+    """--workers 100000 forked processes until the machine stalled (a campaign of one release)."""
+    import os
+
+    n = 4 * (os.cpu_count() or 1)
+    for cmd in (["campaign"], ["montecarlo"], ["boundary", "--configuration", "tank", "--span", "S2"]):
+        _refused(capsys, [*cmd, "--workers", str(n + 1), "--out", str(tmp_path / "o")], f"--workers {n + 1}: allowed 1 to {n}")
+    assert not (tmp_path / "o").exists()
