@@ -142,3 +142,13 @@ def py_ejectors(tmp_path_factory):
 def py_ejector_builder():
     """``build_py_ejector`` for tests that need a variant of their own."""
     return build_py_ejector
+
+
+
+@pytest.fixture()
+def ok_summary():
+    """The summary of a stand-in record of a completed release: what a stored record must hold to
+    be reused on resume (studies/store.py record_problem), for tests that drive the runner with
+    stand-ins instead of releases."""
+    return {"schema": "storesep.release", "schema_version": 4, "verdict": "pass", "pass_nominal": True,
+            "d_min_in": 5.0, "closest_part": "tank600", "collision": False, "bracketed": True}

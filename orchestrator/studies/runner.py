@@ -9,7 +9,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from .progress import progress_bar
-from .store import ResultStore
+from .store import ResultStore, record_problem
 from .tasks import CaseRef, Task
 
 logger = logging.getLogger(__name__)
@@ -89,6 +89,7 @@ class _Run:
         self.unique: dict = {}  # run id -> task, every task of the run
         self.stats = RunStats()
         self.failed = 0
+        self.damaged = 0  # stored records that cannot be used (store.record_problem): run again
         self.more: deque = deque()  # payloads admitted while the executor runs
         self.bar = None
 
@@ -103,6 +104,12 @@ class _Run:
             rec = self.records.get(t.run_id) or self.store.load(t.run_id)
             if rec is not None and rec.get("retry"):
                 rec = None  # an infrastructure failure: try again
+            elif rec is not None and (why := record_problem(rec)) is not None:
+                self.damaged += 1
+                if self.damaged == 1:
+                    logger.warning(f"{self.store.log}: the stored record of run {t.run_id[:12]} is damaged ({why}): "
+                                   f"it runs again, and so does every other damaged one")
+                rec = None
             if rec is None:
                 run.append(t)
                 continue

@@ -4,14 +4,50 @@ arrives, read back on resume."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import weakref
 from pathlib import Path
 
 from ..core.errors import InputError
 from ..core.files import FILE_MODE, json_line, read_json_line
+from ..core.results import READABLE_VERSIONS, SCHEMA
 
 LOG_NAME = "records.jsonl"
+
+_VERDICTS = ("pass", "fail", "inconclusive", "error")
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def record_problem(rec: dict) -> str | None:
+    """What makes a stored record unusable, or None: a record edited or damaged by hand must run
+    again, not count as a verdict (a d_min of "abc" was a PASS with d_min nan).  Checks what the
+    tables and verdicts read: the status, and of a completed release its summary's schema,
+    verdict, d_min, closest part, collision and bracketing."""
+    status = rec.get("status")
+    if status == "failed":
+        return None if isinstance(rec.get("reason"), str) else "a failed release without its reason"
+    if status != "ok":
+        return f"status {status!r} (allowed 'ok', 'failed')"
+    s = rec.get("summary")
+    if not isinstance(s, dict):
+        return "a completed release without its summary"
+    if s.get("schema") != SCHEMA or s.get("schema_version") not in READABLE_VERSIONS:
+        return f"summary schema {s.get('schema')!r} version {s.get('schema_version')!r}"
+    if s.get("verdict") not in _VERDICTS or s.get("pass_nominal") is not (s.get("verdict") == "pass"):
+        return f"verdict {s.get('verdict')!r} with pass_nominal {s.get('pass_nominal')!r}"
+    d = s.get("d_min_in")
+    if not (_number(d) and math.isfinite(d)) and s.get("verdict") != "error":
+        return f"d_min_in {d!r} is not a finite number"
+    if not isinstance(s.get("closest_part"), str):
+        return f"closest_part {s.get('closest_part')!r}"
+    for key in ("collision", "bracketed"):
+        if not isinstance(s.get(key), bool):
+            return f"{key} {s.get(key)!r} is not true or false"
+    return None
 
 
 class ResultStore:

@@ -136,7 +136,7 @@ def test_version_with_the_message_flags(argv, capsys):
     assert exc.value.code == 0 and capsys.readouterr().out.startswith("storesep ")
 
 
-def test_the_campaign_bar_counts_stored_runs_and_failures_on_a_terminal(tmp_path, monkeypatch):
+def test_the_campaign_bar_counts_stored_runs_and_failures_on_a_terminal(tmp_path, monkeypatch, ok_summary):
     from orchestrator.studies.runner import run_tasks
     from orchestrator.studies.store import ResultStore
     from orchestrator.studies.tasks import Task
@@ -144,11 +144,11 @@ def test_the_campaign_bar_counts_stored_runs_and_failures_on_a_terminal(tmp_path
     class Executor:  # completes each task at once; the second one fails
         def map_unordered(self, case_ref, payloads):
             for p in payloads:
-                yield {**p, "status": "failed" if p["label"] == "b" else "ok", "reason": "", "summary": None}
+                yield {**p, "status": "failed" if p["label"] == "b" else "ok", "reason": "", "summary": ok_summary}
 
     store = ResultStore(tmp_path)
     tasks = [Task(f"{i:064x}", "envelope", label, "p", {}) for i, label in enumerate("abc")]
-    store.save({**tasks[2].payload(), "status": "ok", "reason": "", "summary": None})  # one already stored
+    store.save({**tasks[2].payload(), "status": "ok", "reason": "", "summary": ok_summary})  # one already stored
     term = _Terminal()
     monkeypatch.setattr("sys.stderr", term)
     records, stats = run_tasks(tasks, store, Executor(), None, True, "envelope")
@@ -157,7 +157,7 @@ def test_the_campaign_bar_counts_stored_runs_and_failures_on_a_terminal(tmp_path
     assert last.startswith("envelope: 100%") and "3/3" in last and "failed=1" in last
 
 
-def test_the_bar_counts_stored_releases_a_finished_one_makes_possible(tmp_path, monkeypatch):
+def test_the_bar_counts_stored_releases_a_finished_one_makes_possible(tmp_path, monkeypatch, ok_summary):
     """run_tasks' follow: when a release that just ran makes others possible and some of those are
     stored already (a resumed campaign whose stage 2 was run), the bar's total grows by all of
     them, the stored ones count as done and their failures in failed=."""
@@ -172,13 +172,13 @@ def test_the_bar_counts_stored_releases_a_finished_one_makes_possible(tmp_path, 
                 pending += list(more)
                 more.clear()
                 p = pending.pop(0)
-                yield {**p, "status": "ok", "reason": "", "summary": None}
+                yield {**p, "status": "ok", "reason": "", "summary": ok_summary}
 
     def task(label):
         return Task(label.encode().hex().ljust(64, "0"), "envelope", label, "p", {})
 
     store = ResultStore(tmp_path)
-    store.save({**task("s1").payload(), "status": "ok", "reason": "", "summary": None})
+    store.save({**task("s1").payload(), "status": "ok", "reason": "", "summary": ok_summary})
     store.save({**task("s2").payload(), "status": "failed", "reason": "x", "summary": None})
     then = {"a": ["s1", "s2", "n"]}
     term = _Terminal()

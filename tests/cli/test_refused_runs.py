@@ -104,3 +104,30 @@ def test_a_worker_count_beyond_four_per_cpu_is_refused(tmp_path, capsys):
     for cmd in (["campaign"], ["montecarlo"], ["boundary", "--configuration", "tank", "--span", "S2"]):
         _refused(capsys, [*cmd, "--workers", str(n + 1), "--out", str(tmp_path / "o")], f"--workers {n + 1}: allowed 1 to {n}")
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("damage", ["d_min_in", "summary"])
+def test_a_damaged_stored_record_runs_again_on_resume(tmp_path, capsys, fmu_paths, damage):
+    """A record edited by hand (its d_min "abc") was reused as a PASS with d_min nan; one cut to
+    its status counted as not completed for ever.  Both run again, with a warning naming the log."""
+    import json
+
+    out = tmp_path / "c"
+    argv = ["campaign", str(SPICE), "--env-mach", "0.95", "--env-altitude-ft", "8000", "--env-configurations",
+            "tank", "--env-spans", "S0", "--until", "envelope", "--t-end", "0.3", "--serial", "--no-report",
+            "--no-progress", "--out", str(out)]
+    assert main(argv) == 0
+    first = capsys.readouterr().out
+    log = out / "runs" / "records.jsonl"
+    lines = log.read_text().splitlines()
+    rec = json.loads(lines[0])
+    if damage == "d_min_in":
+        rec["summary"]["d_min_in"] = "abc"
+    else:
+        rec = {"run_id": rec["run_id"], "status": "ok"}
+    log.write_text("\n".join([json.dumps(rec), *lines[1:]]) + "\n")
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    assert "1 run now" in captured.out and "is damaged" in captured.err and str(log) in captured.err
+    assert first.split("campaign table")[0].split("from the store):")[1] == \
+        captured.out.split("campaign table")[0].split("from the store):")[1]  # the same verdict counts

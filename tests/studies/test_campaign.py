@@ -937,7 +937,7 @@ def _ok(case_ref, task):
 
 
 @pytest.mark.parametrize("pool", [False, True])
-def test_tasks_a_record_makes_possible_join_the_same_run_once_each(tmp_path, pool):
+def test_tasks_a_record_makes_possible_join_the_same_run_once_each(tmp_path, pool, ok_summary):
     """run_tasks' ``follow``: the tasks it returns for a record (a stage 2 once its group is in) run
     in the same stream on the pool, each once; a stored record is followed too and a task already
     known or stored is not run again."""
@@ -956,8 +956,8 @@ def test_tasks_a_record_makes_possible_join_the_same_run_once_each(tmp_path, poo
         return [task(n) for n in then.get(rec["label"], [])]
 
     with ResultStore(tmp_path) as store:
-        store.save({**task("a9").payload(), "status": "ok", "reason": "", "summary": None})
-        store.save({**task("e0").payload(), "status": "ok", "reason": "", "summary": None})
+        store.save({**task("a9").payload(), "status": "ok", "reason": "", "summary": ok_summary})
+        store.save({**task("e0").payload(), "status": "ok", "reason": "", "summary": ok_summary})
         ex = LocalPoolExecutor(2, fn=_ok) if pool else SerialExecutor(fn=_ok)
         try:
             records, stats = run_tasks(first, store, ex, CaseRef("/nonexistent-case"), False, "x", follow=follow)
