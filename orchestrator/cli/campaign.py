@@ -226,18 +226,54 @@ def _parse_groups(items):
     return groups
 
 
+def _check_criterion(value: float) -> float:
+    import math
+
+    if not (math.isfinite(value) and value >= 0):
+        raise InputError(f"--criterion-in {value:g}: allowed a finite distance >= 0 in")
+    return value
+
+
+def _check_json_path(path) -> Path:
+    """--json: a file that can be written, checked before anything is computed (a probe file is
+    made and removed in the nearest existing folder; nothing is left)."""
+    import tempfile
+
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"--json {path}: is a folder; give the path of a file to write")
+    parent = path.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(f"--json {path}: cannot be written ({parent} is not a folder)")
+    try:
+        with tempfile.TemporaryFile(dir=parent):
+            pass
+    except OSError as exc:
+        raise InputError(f"--json {path}: cannot be written ({parent}: {exc.strerror})") from None
+    return path
+
+
 def cmd_superpose(args) -> int:
+    """The superposed verdict of a Table 2: exit 0 pass, 1 fail, 4 incomplete (a tested value
+    without d_min, or a baseline whose minimum was not bracketed: no verdict can be given)."""
+    from ..core.errors import EXIT_FAIL, EXIT_INCONCLUSIVE
     from ..core.files import write_json
     from ..studies.superposition import format_superposition, superpose
     from .common import error
 
     try:
-        res = superpose(args.table2, method=args.method, criterion_in=args.criterion_in,
+        json_path = _check_json_path(args.json) if args.json else None
+        res = superpose(args.table2, method=args.method, criterion_in=_check_criterion(args.criterion_in),
                         groups=_parse_groups(args.group))
+        if json_path is not None:
+            try:
+                write_json(json_path, res)
+            except OSError as exc:
+                raise InputError(f"--json {json_path}: cannot be written ({exc.strerror})") from None
     except InputError as err:
         return error(err)
     print(f"{args.table2}:")
     print(format_superposition(res))
-    if args.json:
-        write_json(Path(args.json), res)
-    return 0 if res["verdict"] == "pass" else 1
+    return {"pass": EXIT_PASS, "fail": EXIT_FAIL}.get(res["verdict"], EXIT_INCONCLUSIVE)

@@ -13,6 +13,7 @@ from anywhere can be superposed.
 
 from __future__ import annotations
 
+import io
 import math
 import re
 from pathlib import Path
@@ -21,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from ..case.loader import CaseError
+from ..core.files import read_text_file
 from .tolerances import inertial_tests
 
 METHODS = ("rss", "sum")
@@ -68,15 +70,39 @@ def _norm_col(c: str) -> str:
             "d_min_in_in": "d_min_in", "delta_d_min_in": "delta_in", "delta": "delta_in"}.get(c, c)
 
 
+def _numbers(df, column: str, source: str) -> pd.Series:
+    """A column of numbers; an empty cell (or NaN, NA: what pandas reads as missing) is missing (NaN),
+    as a campaign writes a stage-2 run without d_min; any other text is refused, named."""
+    out = []
+    for i, v in enumerate(df[column].tolist()):
+        if v is None or (isinstance(v, float) and math.isnan(v)):
+            out.append(math.nan)
+            continue
+        try:
+            out.append(float(v))
+        except (TypeError, ValueError):
+            raise CaseError(f"{source}: data row {i + 1} ({df['parameter'].iloc[i]}, {df['tested_value'].iloc[i]}), "
+                            f"column '{column}': {str(v).strip()!r}: allowed a number of inches, or empty for a "
+                            f"run without d_min") from None
+    return pd.Series(out, index=df.index, dtype=float)
+
+
 def read_table2(path):
     """A Table 2 from a CSV: columns parameter, tested_value (or 'tested value'),
     d_min_in (inches); one baseline row (parameter or tested value containing
-    'baseline'); optional delta_in, checked against d_min_in - baseline."""
+    'baseline'); optional delta_in, checked against d_min_in - baseline.  An empty
+    d_min_in (a run without d_min, as a campaign writes it) makes the superposition
+    incomplete; text that is not a number, or an infinite d_min_in, is refused."""
 
     path = Path(path)
-    if not path.is_file():
-        raise CaseError(f"{path}: Table 2 CSV not found")
-    df = pd.read_csv(path, comment="#", dtype={"parameter": str}, skipinitialspace=True)
+    text = read_text_file(path, "Table 2 CSV")
+    try:
+        df = pd.read_csv(io.StringIO(text), comment="#", dtype=str, skipinitialspace=True)
+    except pd.errors.EmptyDataError:
+        raise CaseError(f"{path}: the Table 2 CSV is empty; it needs a header parameter,tested_value,d_min_in "
+                        f"and one baseline row") from None
+    except pd.errors.ParserError as err:
+        raise CaseError(f"{path}: not a readable CSV ({str(err).strip()})") from None
     df.columns = [_norm_col(c) for c in df.columns]
     missing = [c for c in ("parameter", "tested_value", "d_min_in") if c not in df.columns]
     if missing:
@@ -84,11 +110,12 @@ def read_table2(path):
                         f"(found {list(df.columns)})")
     df["parameter"] = df["parameter"].astype(str).str.strip()
     df["tested_value"] = df["tested_value"].astype(str).str.strip()
-    df["d_min_in"] = pd.to_numeric(df["d_min_in"], errors="coerce")
+    df["d_min_in"] = _numbers(df, "d_min_in", str(path))
+    _check_finite(df, str(path))
     _baseline_index(df, str(path))
     if "delta_in" in df.columns:
         b = float(df.loc[_baseline_index(df, str(path)), "d_min_in"])
-        delta = pd.to_numeric(df["delta_in"], errors="coerce")
+        delta = _numbers(df, "delta_in", str(path))
         chk = (df["d_min_in"] - b - delta).abs()
         bad = chk[(chk > 0.0051) & delta.notna()]
         if len(bad):
@@ -96,6 +123,15 @@ def read_table2(path):
             raise CaseError(f"{path}: data row {i + 1} ({df.loc[i, 'parameter']}, {df.loc[i, 'tested_value']}): "
                             f"delta_in {delta[i]} is not d_min_in - baseline = {df.loc[i, 'd_min_in'] - b:.3f}")
     return df
+
+
+def _check_finite(df, source: str) -> None:
+    """An infinite d_min_in is no distance (a missing one is written as an empty cell)."""
+    d = pd.to_numeric(df["d_min_in"], errors="coerce").to_numpy(dtype=float)
+    for i in np.flatnonzero(np.isinf(d)):
+        raise CaseError(f"{source}: data row {i + 1} ({df['parameter'].iloc[i]}, {df['tested_value'].iloc[i]}), "
+                        f"column 'd_min_in': {d[i]}: allowed a finite number of inches, or empty for a run "
+                        f"without d_min")
 
 
 def _baseline_index(df, source: str = "Table 2"):
@@ -129,6 +165,7 @@ def superpose(table2, method: str = "rss", criterion_in: float = 1.0, groups: di
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     df = read_table2(table2) if isinstance(table2, (str, Path)) else table2.copy()
     source = str(table2) if isinstance(table2, (str, Path)) else "Table 2"
+    _check_finite(df, source)
     bi = _baseline_index(df, source)
     baseline = float(df.loc[bi, "d_min_in"])
     rest = df.drop(index=bi)

@@ -98,11 +98,11 @@ def test_the_worst_tested_value_ties_groups_and_missing_runs():
     assert c["g"]["most_adverse_in"] == pytest.approx(-0.8)
     assert math.isnan(c["d"]["worst_delta_in"]) and c["d"]["worst_tested_value"] == ""
     assert (c["d"]["n_missing"], c["d"]["most_adverse_in"]) == (2, 0.0) and r["verdict"] == "incomplete"
-    # a parameter whose only known value is +inf (a hand-written table): that value, not the missing one
+    # an infinite d_min (a hand-written table) is no distance: refused, its row named (it gave a silent PASS)
     t = pd.DataFrame({"parameter": ["baseline", "a", "a"], "tested_value": ["-", "lo", "hi"],
                       "d_min_in": [5.0, nan, float("inf")]})
-    a = superpose(t)["contributions"][0]
-    assert a["worst_tested_value"] == "hi" and a["worst_delta_in"] == float("inf") and a["n_missing"] == 1
+    with pytest.raises(CaseError, match=r"data row 3 \(a, hi\), column 'd_min_in': inf: allowed a finite"):
+        superpose(t)
 
 
 def test_read_table2_checks_its_input(tmp_path):
