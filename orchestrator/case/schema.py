@@ -211,3 +211,32 @@ class CaseFile(_Strict):
     simulation: Simulation = Simulation()
     criteria: Criteria = Criteria()
     envelope: Envelope | None = None
+
+
+def condition_bounds(field: str) -> tuple[float, float, bool, bool]:
+    """(low, high, low is excluded, high is excluded) of a numeric Condition field, from the schema
+    itself: a command that checks a value before it builds a condition uses the same range."""
+    lo, hi, lo_open, hi_open = -math.inf, math.inf, False, False
+    for m in Condition.model_fields[field].metadata:
+        for attr, is_low, is_open in (("ge", True, False), ("gt", True, True), ("le", False, False),
+                                      ("lt", False, True)):
+            v = getattr(m, attr, None)
+            if v is None:
+                continue
+            if is_low:
+                lo, lo_open = float(v), is_open
+            else:
+                hi, hi_open = float(v), is_open
+    return lo, hi, lo_open, hi_open
+
+
+def in_condition_bounds(field: str, value: float) -> bool:
+    lo, hi, lo_open, hi_open = condition_bounds(field)
+    return (math.isfinite(value) and (lo < value if lo_open else lo <= value)
+            and (value < hi if hi_open else value <= hi))
+
+
+def bounds_text(field: str) -> str:
+    """The range of a Condition field as an interval: ``[-10, 25]``, ``(0.05, 3)``."""
+    lo, hi, lo_open, hi_open = condition_bounds(field)
+    return f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"

@@ -46,7 +46,9 @@ def cmd_tune(args) -> int:
         spec = load_tuning_spec(args.spec)
         if args.measured:
             spec.measured_file = Path(args.measured)
-        if args.max_evaluations:
+        if args.max_evaluations is not None:
+            if not 1 <= args.max_evaluations <= 2000:  # the spec's own range ([fit] max_evaluations)
+                raise TuningError(f"--max-evaluations {args.max_evaluations}: allowed an integer in [1, 2000]")
             spec.fit = spec.fit.model_copy(update={"max_evaluations": args.max_evaluations})
         meas_cond = read_measured(spec.measured_file, spec.channels, source=str(spec.file)).condition
         # base: the measured file's header, then the spec's [condition]; the command line changes it

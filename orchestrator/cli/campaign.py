@@ -28,6 +28,8 @@ def _campaign_inputs(args):
                         f"{', '.join(given)} to restrict the envelope")
     if args.workers is not None and args.workers < 1:
         raise CaseError("--workers must be >= 1")
+    if args.problematic_per_group < 1:  # was run as 1, silently
+        raise CaseError(f"--problematic-per-group {args.problematic_per_group}: allowed an integer >= 1")
     for role, path in (("store", args.store_fmu), ("ejector", args.ejector_fmu)):
         if path:
             from ..cosim.contracts import check_contract  # here: fmpy and lxml cost the parent 0.05 s

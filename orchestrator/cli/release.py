@@ -8,6 +8,7 @@ from contextlib import ExitStack
 from pathlib import Path
 
 from ..case.loader import load_case
+from ..case.schema import bounds_text, in_condition_bounds
 from ..core.files import atomic_write, output_folder, remove_stale_partials, replace_symlink
 from ..core.frames import body_to_aircraft_dcm
 from ..core.units import G0, INCH
@@ -140,6 +141,10 @@ def cmd_freedrop(args) -> int:
     check_t_end(args.t_end)
     if not args.step > 0:
         raise InputError(f"--step {args.step:g}: must be > 0 s")
+    for flag, field, value, unit in (("--load-factor", "load_factor", args.load_factor, " g"),
+                                     ("--alpha", "alpha_deg", args.alpha, " deg")):
+        if not in_condition_bounds(field, value):  # the bounds of run's flag (case/schema.Condition)
+            raise InputError(f"{flag} {value:g}: allowed {bounds_text(field)}{unit}")
     inst = FMUInstance(args.fmu, "store")
     try:
         inst.setup({"N_load": args.load_factor, "alpha_A": math.radians(args.alpha)})
