@@ -22,6 +22,7 @@ columns.
 
 from __future__ import annotations
 
+import io
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,7 +34,7 @@ import pandas as pd
 from ..case.loader import Case
 from ..case.schema import Condition
 from ..core.errors import InputError
-from ..core.files import atomic_write_text
+from ..core.files import atomic_write_text, read_text_file
 from ..core.units import INCH
 from ..physics.aero_data import CARRIAGE_COLUMNS, COEFFICIENTS
 
@@ -93,8 +94,12 @@ def read_trajectory_csv(path, required=CTS_REQUIRED, optional=(), what: str = "t
     path = Path(path)
     if not path.is_file():
         raise TrajectoryError(f"{path}: {what} file not found")
+    try:
+        text = read_text_file(path, f"{what} file")
+    except InputError as err:
+        raise TrajectoryError(str(err)) from None
     condition: dict = {}
-    for line in path.read_text().splitlines():
+    for line in text.splitlines():
         s = line.strip()
         if s.startswith("#") and s[1:].strip().startswith("condition:"):
             body = s[1:].strip()[len("condition:"):]
@@ -110,7 +115,7 @@ def read_trajectory_csv(path, required=CTS_REQUIRED, optional=(), what: str = "t
                 except ValueError:
                     condition[k] = v
     try:
-        df = pd.read_csv(path, comment="#", skipinitialspace=True)
+        df = pd.read_csv(io.StringIO(text), comment="#", skipinitialspace=True)
     except Exception as exc:
         raise TrajectoryError(f"{path}: not a readable CSV ({exc})") from None
     cols = [str(c).strip() for c in df.columns]

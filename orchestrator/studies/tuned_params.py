@@ -18,7 +18,7 @@ import numpy as np
 from ..case.loader import Case, CaseError, validate_condition
 from ..case.schema import Condition
 from ..core.errors import InputError
-from ..core.files import atomic_write_text
+from ..core.files import atomic_write_text, read_text_file
 from ..physics.aero_data import COEFFICIENTS
 
 
@@ -96,7 +96,9 @@ def load_params(path) -> TunedParams:
     if not path.is_file():
         raise TuningError(f"{path}: parameter file not found")
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(read_text_file(path, "parameter file"))
+    except InputError as err:  # not text (a binary file, not UTF-8), unreadable
+        raise TuningError(str(err)) from None
     except tomllib.TOMLDecodeError as err:
         raise TuningError(f"{path}: not valid TOML: {err}") from None
     allowed = ("aero_deltas", "condition", "store_overrides", "ejector_overrides", "fit")

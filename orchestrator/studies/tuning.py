@@ -66,8 +66,8 @@ from scipy.optimize import least_squares
 
 from ..case.loader import Case, CaseError, validate_condition
 from ..case.schema import Condition
-from ..core.errors import SimulationError
-from ..core.files import write_json
+from ..core.errors import InputError, SimulationError
+from ..core.files import read_text_file, write_json
 from ..cosim.simulator import ReleaseSimulator
 from ..physics.aero_data import COEFFICIENTS
 from .cts import simulated_duration
@@ -155,7 +155,9 @@ def load_tuning_spec(path) -> TuningSpec:
     if not path.is_file():
         raise TuningError(f"{path}: tuning spec not found")
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(read_text_file(path, "tuning spec"))
+    except InputError as err:  # not text (a binary file, not UTF-8), unreadable
+        raise TuningError(str(err)) from None
     except tomllib.TOMLDecodeError as err:
         raise TuningError(f"{path}: not valid TOML: {err}") from None
     try:
