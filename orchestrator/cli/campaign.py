@@ -20,7 +20,7 @@ ENVELOPE_FLAGS = {"mach": "--env-mach", "altitude_ft": "--env-altitude-ft", "loa
 def _campaign_inputs(args):
     """(base condition changes, envelope overrides, simulation overrides) from the flags."""
     from ..case.loader import CaseError, load_case
-    from .common import condition_from_args
+    from .common import check_t_end, condition_from_args
 
     given = [flag for f, flag in ENVELOPE_FLAGS.items() if getattr(args, f, None) is not None]
     if given:
@@ -35,6 +35,7 @@ def _campaign_inputs(args):
             from ..cosim.contracts import check_contract  # here: fmpy and lxml cost the parent 0.05 s
 
             check_contract(path, role)  # named now (exit 2), not once per release in the workers
+    check_t_end(args.t_end)
     case = load_case(args.case)
     nominal = case.spec.nominal.model_dump()
     cond = condition_from_args(case, args).model_dump()
@@ -42,7 +43,26 @@ def _campaign_inputs(args):
     envelope = {"mach": args.env_mach, "altitude_ft": args.env_altitude_ft, "load_factor": args.env_load_factor,
                 "configurations": args.env_configurations, "spans": args.env_spans}
     envelope = {k: v for k, v in envelope.items() if v is not None}
+    _check_envelope(case, args)
     return base, envelope, _simulation(args)
+
+
+def _check_envelope(case, args) -> None:
+    """The --env-* values a condition allows (case/schema.Condition, the case's variants): a NaN
+    Mach was a traceback, an unknown span a campaign of failed releases."""
+    from ..case.loader import CaseError
+    from ..case.schema import bounds_text, in_condition_bounds
+
+    for field, flag in (("mach", "--env-mach"), ("altitude_ft", "--env-altitude-ft"),
+                        ("load_factor", "--env-load-factor")):
+        for v in getattr(args, f"env_{field}", None) or []:
+            if not in_condition_bounds(field, v):
+                raise CaseError(f"{flag} {v:g}: allowed {bounds_text(field)}")
+    for flag, given, allowed in (("--env-configurations", args.env_configurations, list(case.spec.configurations)),
+                                 ("--env-spans", args.env_spans, list(case.spec.geometry.spans))):
+        for v in given or []:
+            if v not in allowed:
+                raise CaseError(f"{flag} {v!r}: unknown; allowed {allowed} (case {case.file})")
 
 
 def _simulation(args) -> dict | None:

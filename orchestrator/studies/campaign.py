@@ -182,9 +182,10 @@ def run_campaign(case_path, out, *, executor=None, workers: int | None = None, s
         raise ValueError(f"until must be one of {UNTIL}")
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}")
+    if per_group < 1:
+        raise ValueError("per_group must be >= 1")
     t_start = time.perf_counter()
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     case_ref = CaseRef.make(case_path, simulation, store_fmu, ejector_fmu)
     own = executor is None
     executor = make_executor(workers, scheduler) if own else executor
@@ -198,6 +199,7 @@ def run_campaign(case_path, out, *, executor=None, workers: int | None = None, s
         points = envelope_points(case, envelope)
         tol = read_aero_tolerances(tolerances or case_tolerances_path(case)) if until != "envelope" else None
         tests = inertial_tests()
+        out.mkdir(parents=True, exist_ok=True)  # every input read: a refused campaign leaves no folder
         manifest = _manifest(case, case_ref, fingerprint, envelope, base, until, per_group, method, tol, tests)
         write_json(out / "campaign.json", manifest)
         manifest["executor"] = executor.describe()

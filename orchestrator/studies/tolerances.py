@@ -9,6 +9,7 @@ factor 0.9 and 2 g, moments of inertia +-5 %, aircraft weight +-3000 lb.
 
 from __future__ import annotations
 
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +17,8 @@ from pathlib import Path
 import pandas as pd
 
 from ..case.loader import CaseError
+from ..core.errors import InputError
+from ..core.files import read_text_file
 from ..core.units import INCH, POUND_MASS
 from ..physics.aero_data import COEFFICIENTS
 
@@ -52,7 +55,16 @@ def read_aero_tolerances(path) -> AeroTolerances:
     path = Path(path)
     if not path.is_file():
         raise CaseError(f"{path}: aerodynamic tolerance table not found (Table 1: coefficient,delta,A,B,C,D,E)")
-    df = pd.read_csv(path, comment="#", dtype=str, skipinitialspace=True)
+    try:
+        text = read_text_file(path, "aerodynamic tolerance table")
+        df = pd.read_csv(io.StringIO(text), comment="#", dtype=str, skipinitialspace=True)
+    except InputError as err:
+        raise CaseError(str(err)) from None
+    except pd.errors.EmptyDataError:
+        raise CaseError(f"{path}: the aerodynamic tolerance table is empty; it needs a header "
+                        f"coefficient,delta,<combination>... and one row per coefficient") from None
+    except pd.errors.ParserError as err:
+        raise CaseError(f"{path}: not a readable CSV ({str(err).strip()})") from None
     df.columns = [c.strip() for c in df.columns]
     if list(df.columns[:2]) != ["coefficient", "delta"] or len(df.columns) < 3:
         raise CaseError(f"{path}: columns must be coefficient,delta,<combination>...; found {list(df.columns)}")
