@@ -31,6 +31,9 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from ..physics.aero_data import COEFFICIENTS
 
+AERO_DELTA_MAX = 5.0  # |aero delta| a condition allows (Condition.aero_deltas)
+
+
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -157,8 +160,8 @@ class Condition(_Strict):
         if bad:
             raise ValueError(f"unknown coefficient(s) {bad}; allowed {list(COEFFICIENTS)}")
         for k, x in v.items():
-            if not math.isfinite(x) or abs(x) > 5:
-                raise ValueError(f"delta for {k} must be finite and within +-5, got {x}")
+            if not math.isfinite(x) or abs(x) > AERO_DELTA_MAX:
+                raise ValueError(f"delta for {k} must be finite and within +-{AERO_DELTA_MAX:g}, got {x}")
         return v
 
 

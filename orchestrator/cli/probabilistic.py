@@ -5,11 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..case.loader import CaseError, load_case
+from ..core.errors import EXIT_PASS, EXIT_SIMULATION
 from ..studies.boundary import BoundarySettings
 from ..studies.executors import SerialExecutor
 from ..studies.probabilistic import run_boundary_study, run_montecarlo_study
 from ..studies.tolerance_distributions import parse_shifts
-from .common import condition_from_args
+from .common import check_t_end, condition_from_args
 from .log import to_stderr
 
 
@@ -20,6 +21,7 @@ def _base_changes(args, swept=()) -> dict:
         raise CaseError(f"{' and '.join(given)}: swept by this command; use --mach-range / --altitude-range")
     if getattr(args, "workers", None) is not None and args.workers < 1:
         raise CaseError("--workers must be >= 1")
+    check_t_end(args.t_end)
     case = load_case(args.case)
     nominal = case.spec.nominal.model_dump()
     cond = condition_from_args(case, args).model_dump()
@@ -82,7 +84,7 @@ def cmd_montecarlo(args) -> int:
         if executor is not None:
             executor.close()
     _print_montecarlo(res)
-    return 0
+    return _not_completed_code(res.not_completed)
 
 
 def _print_boundary(res) -> None:
@@ -124,4 +126,15 @@ def cmd_boundary(args) -> int:
         if executor is not None:
             executor.close()
     _print_boundary(res)
-    return 0
+    return _not_completed_code(res.not_completed)
+
+
+def _not_completed_code(failed: dict, shown: int = 3) -> int:
+    """0 when every release ran (whatever its result); 3 when some could not be completed, with the
+    most frequent reasons (README, exit codes)."""
+    if not failed:
+        return EXIT_PASS
+    print(f"  {sum(failed.values())} release(s) could not be completed:")
+    for reason, n in sorted(failed.items(), key=lambda kv: -kv[1])[:shown]:
+        print(f"    ({n}) {reason}")
+    return EXIT_SIMULATION

@@ -27,11 +27,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from ..case.loader import CaseError
+from ..case.loader import CaseError, validate_condition
+from ..case.schema import bounds_text, in_condition_bounds
 from ..core.files import atomic_write, write_json
 from .boundary import (BoundaryResult, BoundarySettings, contour_distance, grid_contour, level_curves, normalise,
                        physical, search_boundary)
@@ -54,8 +56,11 @@ class BoundaryStudy:
     grid: pd.DataFrame | None = None
 
 
-def domain_bounds(case, mach_range=None, altitude_range=None) -> np.ndarray:
-    """[[M_lo, M_hi], [H_lo_ft, H_hi_ft]]: the given ranges, else the case's [envelope] extent."""
+def domain_bounds(case, mach_range=None, altitude_range=None, base: dict | None = None) -> np.ndarray:
+    """[[M_lo, M_hi], [H_lo_ft, H_hi_ft]]: the given ranges, else the case's [envelope] extent.  A
+    given range must lie inside what a condition allows (the altitude bounds of case/schema.Condition)
+    and, with the base condition ``base``, inside the Mach range of its aerodynamic data: a domain
+    where no release can run is no boundary study."""
     env = case.spec.envelope
     m = list(mach_range) if mach_range else ([min(env.mach), max(env.mach)] if env else None)
     h = list(altitude_range) if altitude_range else ([min(env.altitude_ft), max(env.altitude_ft)] if env else None)
@@ -64,7 +69,23 @@ def domain_bounds(case, mach_range=None, altitude_range=None) -> np.ndarray:
     for name, (lo, hi) in (("--mach-range", m), ("--altitude-range", h)):
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
             raise CaseError(f"{name}: LOW must be below HIGH, got {lo} {hi}")
+    if altitude_range and not all(in_condition_bounds("altitude_ft", v) for v in h):
+        raise CaseError(f"--altitude-range {h[0]:g} {h[1]:g}: allowed within {bounds_text('altitude_ft')} ft")
+    if mach_range and base is not None:
+        data = case.aero_data(validate_condition(case, base, source="base condition"))
+        lo, hi = data.mach_range
+        if not lo <= m[0] < m[1] <= hi:
+            raise CaseError(f"--mach-range {m[0]:g} {m[1]:g}: allowed within the aerodynamic data [{lo:g}, {hi:g}] "
+                            f"({Path(data.carriage_source).name}, {Path(data.freestream_source).name})")
     return np.array([m, h], dtype=float)
+
+
+def check_criterion(case, criterion: str, tolerances=None) -> None:
+    """The criterion is known and, for "sensitivity", its Table 1 reads (before any folder is made)."""
+    if criterion not in CRITERIA:
+        raise CaseError(f"--criterion must be one of {CRITERIA}, got {criterion!r}")
+    if criterion == "sensitivity":
+        read_aero_tolerances(tolerances or case_tolerances_path(case))
 
 
 class PointEvaluator:
@@ -179,10 +200,24 @@ def run_boundary(evaluator: ReleaseEvaluator, base: dict, criterion: str, bounds
     if grid_n:
         grid = dense_grid(points, bounds, grid_n)
         manifest["validation"] = validate(res, grid, grid_n, n_rel, evaluator.count("boundary_grid"))
+    _not_completed(manifest, evaluator.not_completed())
     ev = pd.DataFrame(points.rows)
     it = np.r_[res.iteration, np.full(max(0, len(ev) - len(res.iteration)), -1)]
     ev.insert(0, "iteration", it[:len(ev)])
     return BoundaryStudy(res, ev, boundary_table(res), surface_table(res), manifest, grid)
+
+
+def _not_completed(manifest: dict, failed: dict) -> None:
+    """Releases that could not be completed enter the search as contacts (d_min = 0): where they lie,
+    d_min is not known, so neither is the boundary; the search is not converged whatever it found
+    ("no boundary in the domain" from releases that all failed is no finding)."""
+    manifest["releases_not_completed"] = failed
+    if failed:
+        n = sum(failed.values())
+        reason, k = max(failed.items(), key=lambda kv: kv[1])
+        manifest["converged"] = False
+        manifest["stop_reason"] = (f"{n} release(s) could not be completed (e.g. {k}: {reason}); d_min is not "
+                                   f"known there, so the boundary is not located (search: {manifest['stop_reason']})")
 
 
 def write_boundary(out, study: BoundaryStudy, inputs: dict) -> None:

@@ -71,7 +71,8 @@ class ReleaseEvaluator:
         self.case_ref = CaseRef.make(case_path, simulation)
         self.case = self.case_ref.load()
         self.fingerprint = case_fingerprint(self.case)
-        self.store = ResultStore(out)
+        self.out = out
+        self._store: ResultStore | None = None  # made by the first batch: a refused study leaves no folder
         self.executor = executor
         self.progress = progress
         self.records: dict = {}
@@ -79,9 +80,27 @@ class ReleaseEvaluator:
         self.stats = RunStats()
         self._seq: dict = defaultdict(int)
 
+    @property
+    def store(self) -> ResultStore:
+        if self._store is None:
+            self._store = ResultStore(self.out)
+        return self._store
+
     def close(self) -> None:
         """Close the record log (the executor is the caller's)."""
-        self.store.close()
+        if self._store is not None:
+            self._store.close()
+
+    def not_completed(self) -> dict:
+        """{reason: number of releases} of the releases asked for that could not be completed (their
+        record's status is not "ok"; an inconclusive release ran and is not counted)."""
+        reasons: dict = {}
+        for t in {t.run_id: t for t in self.tasks}.values():
+            rec = self.records.get(t.run_id) or {}
+            if rec.get("status") != "ok":
+                reason = str(rec.get("reason") or "no record")
+                reasons[reason] = reasons.get(reason, 0) + 1
+        return reasons
 
     def start(self, warm: list[dict] | None = None):
         """Start the executor's workers (they load the case while the caller prepares)."""

@@ -24,13 +24,13 @@ import pandas as pd
 
 from ..core.files import atomic_write, write_json
 from .boundary import BoundarySettings
-from .boundary_study import BoundaryStudy, domain_bounds, run_boundary, write_boundary
+from .boundary_study import BoundaryStudy, check_criterion, domain_bounds, run_boundary, write_boundary
 from .evaluation import ReleaseEvaluator
 from .executors import make_executor
 from .montecarlo import SAMPLERS, MonteCarloRun, point_label, run_samples, write_montecarlo
 from .rare_event import SubsetResult, run_subset
 from .sobol import SobolRun, compare_rankings, run_oat, run_sobol
-from .tolerance_distributions import ToleranceSet, case_tolerances_file, load_tolerances
+from .tolerance_distributions import ToleranceSet, case_tolerances_file, check_shifts, load_tolerances
 
 logger = logging.getLogger(__name__)
 
@@ -49,6 +49,7 @@ class MonteCarloStudy:
     comparison: pd.DataFrame | None = None
     disagreements: list = field(default_factory=list)
     report: Path | None = None
+    not_completed: dict = field(default_factory=dict)  # {reason: releases that could not be completed}
 
 
 def _base(case, changes: dict | None) -> dict:
@@ -56,6 +57,16 @@ def _base(case, changes: dict | None) -> dict:
 
     data = {**case.spec.nominal.model_dump(), **(changes or {})}
     return validate_condition(case, data, source="base condition").model_dump()
+
+
+SEED_MAX = 2 ** 32 - 1  # the designs' seeds (numpy, SALib, scikit-learn's random_state)
+
+
+def check_seed(seed: int) -> None:
+    from ..core.errors import InputError
+
+    if not 0 <= seed <= SEED_MAX:
+        raise InputError(f"--seed {seed}: allowed an integer in [0, {SEED_MAX}]")
 
 
 def _run_info(evaluator: ReleaseEvaluator, executor, t0: float) -> dict:
@@ -73,9 +84,9 @@ def run_montecarlo_study(case_path, out, *, base_changes: dict | None = None, sa
     Saltelli's design, N (d + 2) releases) and the one-at-a-time ranking (``oat``)."""
     if sampler not in SAMPLERS:
         raise ValueError(f"sampler must be one of {SAMPLERS}")
+    check_seed(seed)
     t0 = time.perf_counter()
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     own = executor is None
     executor = make_executor(workers, scheduler) if own else executor
     ev = None
@@ -85,6 +96,8 @@ def run_montecarlo_study(case_path, out, *, base_changes: dict | None = None, sa
         base = _base(case, base_changes)
         tol = load_tolerances(tolerances or case_tolerances_file(case))
         tol = tol.with_shifts(shifts) if shifts else tol
+        check_shifts(tol, base)
+        out.mkdir(parents=True, exist_ok=True)  # every input checked: a refused study leaves no folder
         ev.start([base])
         crit = case.spec.criteria.sensitivity_in
         point = point_label(base)
@@ -104,6 +117,8 @@ def run_montecarlo_study(case_path, out, *, base_changes: dict | None = None, sa
             res.oat = run_oat(ev, base, tol, point)
         if res.sobol is not None and res.oat is not None:
             res.comparison, res.disagreements = compare_rankings(res.sobol.indices, res.oat)
+        res.not_completed = ev.not_completed()
+        inputs["releases_not_completed"] = res.not_completed
         _write_montecarlo_study(res, inputs, _run_info(ev, executor, t0))
     finally:
         if ev is not None:
@@ -142,6 +157,10 @@ class BoundaryRun:
     manifest: dict
     report: Path | None = None
 
+    @property
+    def not_completed(self) -> dict:
+        return self.manifest.get("releases_not_completed") or {}
+
 
 def run_boundary_study(case_path, out, *, configuration: str, span: str, criterion: str = "nominal",
                        base_changes: dict | None = None, mach_range=None, altitude_range=None,
@@ -152,8 +171,8 @@ def run_boundary_study(case_path, out, *, configuration: str, span: str, criteri
     ``grid`` > 0 also runs a grid x grid dense grid and compares the two boundaries."""
     t0 = time.perf_counter()
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     settings = settings or BoundarySettings()
+    check_seed(settings.seed)
     own = executor is None
     executor = make_executor(workers, scheduler) if own else executor
     ev = None
@@ -161,7 +180,9 @@ def run_boundary_study(case_path, out, *, configuration: str, span: str, criteri
         ev = ReleaseEvaluator(case_path, out, executor, simulation, progress)
         case = ev.case
         base = _base(case, {**(base_changes or {}), "configuration": configuration, "span": span})
-        bounds = domain_bounds(case, mach_range, altitude_range)
+        bounds = domain_bounds(case, mach_range, altitude_range, base)
+        check_criterion(case, criterion, tolerances)
+        out.mkdir(parents=True, exist_ok=True)  # every input checked: a refused study leaves no folder
         ev.start([base])
         logger.info(f"{case.name}: boundary of {configuration}/{span} ({criterion} criterion) over M {bounds[0][0]:g}-"
                     f"{bounds[0][1]:g} x {bounds[1][0]:g}-{bounds[1][1]:g} ft; executor: {executor.describe()}")

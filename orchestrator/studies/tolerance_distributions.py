@@ -39,6 +39,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from scipy import stats
 
 from ..core.errors import InputError
+from ..core.files import read_text_file
 from ..core.units import INCH, POUND_MASS
 
 TOLERANCES_TOML = "tolerances.toml"
@@ -241,7 +242,9 @@ def load_tolerances(path) -> ToleranceSet:
     if not path.is_file():
         raise ToleranceFileError(f"{path}: tolerances file not found (a case's {TOLERANCES_TOML}, or --tolerances)")
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(read_text_file(path, "tolerances file"))
+    except InputError as err:
+        raise ToleranceFileError(str(err)) from None
     except tomllib.TOMLDecodeError as err:
         raise ToleranceFileError(f"{path}: not valid TOML: {err}") from None
     try:
@@ -266,4 +269,43 @@ def parse_shifts(items) -> dict:
             out[k.strip()] = float(v)
         except ValueError:
             raise ToleranceFileError(f"--shift {it!r}: {v!r} is not a number") from None
+        if not math.isfinite(out[k.strip()]):
+            raise ToleranceFileError(f"--shift {it!r}: allowed a finite number")
     return out
+
+
+def _file_range(name: str, base: dict) -> tuple[float, float]:
+    """The values of tolerance ``name`` (its file unit) that keep the condition's field inside the
+    range the schema allows (case/schema.Condition) from the base condition ``base``."""
+    from ..case.schema import AERO_DELTA_MAX, condition_bounds
+
+    p = PARAMETERS[name]
+    if p.field.startswith("aero_deltas."):
+        lo, hi = -AERO_DELTA_MAX, AERO_DELTA_MAX
+        b = float((base.get("aero_deltas") or {}).get(p.field.split(".", 1)[1], 0.0))
+    else:
+        lo, hi = condition_bounds(p.field)[:2]
+        b = float(base.get(p.field) or (1.0 if p.how == "multiply" else 0.0))
+    if p.how == "add":
+        return (lo - b) / p.to_si, (hi - b) / p.to_si
+    if p.how == "multiply":
+        return lo / b, hi / b
+    return lo / p.to_si, hi / p.to_si
+
+
+def _centre(d: Distribution) -> float:
+    if d.distribution == "normal":
+        return d.mean
+    return d.mode if d.distribution == "triangular" else (d.low + d.high) / 2
+
+
+def check_shifts(tol: ToleranceSet, base: dict) -> None:
+    """Refuse a --shift that moves a distribution's centre (its mean, mode or mid-range) outside the
+    values the condition allows: every release of the study would fail (a delta of C_l by 1e9)."""
+    for name, by in tol.shifts:
+        d = tol.distributions[tol.names.index(name)]
+        lo, hi = _file_range(name, base)
+        c = _centre(d)
+        if not lo <= c <= hi:
+            raise ToleranceFileError(f"--shift {name}={by:g}: moves its distribution's centre to {c:g}, outside "
+                                     f"[{lo:g}, {hi:g}], the values of {name} a release condition allows")
