@@ -30,6 +30,8 @@ def _campaign_inputs(args):
         raise CaseError("--workers must be >= 1")
     if args.problematic_per_group < 1:  # was run as 1, silently
         raise CaseError(f"--problematic-per-group {args.problematic_per_group}: allowed an integer >= 1")
+    if args.histories < 0:  # was run as 0, silently
+        raise CaseError(f"--histories {args.histories}: allowed an integer >= 0 (0: none)")
     for role, path in (("store", args.store_fmu), ("ejector", args.ejector_fmu)):
         if path:
             from ..cosim.contracts import check_contract  # here: fmpy and lxml cost the parent 0.05 s

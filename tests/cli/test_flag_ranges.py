@@ -33,6 +33,14 @@ def test_campaign_problematic_per_group_below_one_is_refused(tmp_path, capsys, k
     assert not out.exists()
 
 
+def test_campaign_negative_histories_are_refused(tmp_path, capsys):
+    out = tmp_path / "c"
+    _refused(capsys, ["campaign", SPICE, "--histories", "-1", "--serial", "--no-progress", "--env-mach", "0.95",
+                      "--env-altitude-ft", "8000", "--until", "envelope", "--out", str(out)],
+             "--histories -1", "allowed an integer >= 0")
+    assert not out.exists()
+
+
 @pytest.mark.parametrize("n", ["0", "-4", "2001"])
 def test_tune_max_evaluations_outside_its_range_is_refused(tmp_path, capsys, fmu_paths, n):
     out = tmp_path / "tu"
