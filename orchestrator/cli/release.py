@@ -67,9 +67,10 @@ def sim_names(case, extra) -> str:
 
 
 def _simulate_and_write(args, case, cond, extra: SSPInputs | None = None, store_overrides=None,
-                        ejector_overrides=None) -> int:
+                        ejector_overrides=None, overrides_file=None) -> int:
     """Simulate one release (with the FMUs and parameter sets of ``extra``: --system, --ssv), write
-    its run folder, print it; the exit code is the verdict's."""
+    its run folder, print it; the exit code is the verdict's.  ``overrides_file``: where the
+    overrides came from (named if the parameter set is refused)."""
     extra = extra or SSPInputs(store_fmu=args.store_fmu, ejector_fmu=args.ejector_fmu)
     out, default = _run_folder(args, case, cond)
     logger.info(f"{case.name}: simulating the release with {sim_names(case, extra)}")
@@ -77,8 +78,10 @@ def _simulate_and_write(args, case, cond, extra: SSPInputs | None = None, store_
     try:
         stamp(sim)
         check_overrides(extra, sim)
+        sources = {role: {**{k: str(overrides_file) for k in over or {}}, **extra.sources()[role]}
+                   for role, over in (("store", store_overrides), ("ejector", ejector_overrides))}
         res = sim.run(cond, record=True, store_overrides={**(store_overrides or {}), **extra.overrides["store"]},
-                      ejector_overrides={**(ejector_overrides or {}), **extra.overrides["ejector"]})
+                      ejector_overrides={**(ejector_overrides or {}), **extra.overrides["ejector"]}, sources=sources)
         extra.record(res.summary)
         res.summary.provenance["command"] = command()  # of this run (not of a campaign's releases)
         logger.info(f"writing the run folder{' and the report' if not args.no_report else ''}")
@@ -113,7 +116,8 @@ def cmd_run_tuned(args) -> int:
         case = case.with_simulation(t_end_s=args.t_end)
     params = load_params(args.params)
     cond, store_over, ej_over = apply_params(case, condition_from_args(case, args), params)
-    return _simulate_and_write(args, case, cond, store_overrides=store_over, ejector_overrides=ej_over)
+    return _simulate_and_write(args, case, cond, store_overrides=store_over, ejector_overrides=ej_over,
+                               overrides_file=params.path)
 
 
 def cmd_geometry(args) -> int:

@@ -49,6 +49,15 @@ class SSPInputs:
     parameter_sets: list = field(default_factory=list)  # [{file, name, values: {"store.m": value}}]
     overrides: dict = field(default_factory=lambda: {c: {} for c in COMPONENTS})
 
+    def sources(self) -> dict:
+        """{component: {variable: the parameter set file(s) that set it}} (cosim/parameters.py names them)."""
+        out: dict = {c: {} for c in COMPONENTS}
+        for p in self.parameter_sets:
+            for name in p["values"]:
+                c, _, k = name.partition(".")
+                out[c][k] = p["file"] if k not in out[c] else f"{out[c][k]}, {p['file']}"
+        return out
+
     def record(self, summary) -> None:
         summary.inputs.parameter_sets = list(self.parameter_sets)
         summary.inputs.system = self.system

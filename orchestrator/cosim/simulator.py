@@ -30,6 +30,7 @@ from ..physics.ejection import curve_parameters
 from .fmu import FMUInstance
 from .master import ejector_output_names, run_master
 from .observers import HISTORY_COLUMNS, BlowUpGuard, ClearanceObserver, HistoryRecorder
+from .parameters import MAX_SUBSTEP_PER_TAU, check_parameters
 from .setup import (ReleaseSetup, StepPlan, StopRules, aero_model, apply_overrides, criterion_part_indices,
                     efficiency_notes, flight_condition, fmu_parameters, requested_efficiency)
 from .summary import release_inputs, summarize
@@ -193,7 +194,8 @@ class ReleaseSimulator:
     # -- one release -------------------------------------------------------------
     def prepare(self, cond: Condition, *, steps_scale: float = 1.0, aero_on: bool = True, ejector_on: bool = True,
                 aero_data: AeroData | None = None, store_overrides: dict | None = None,
-                ejector_overrides: dict | None = None, simulation: dict | None = None) -> ReleaseSetup:
+                ejector_overrides: dict | None = None, simulation: dict | None = None,
+                sources: dict | None = None) -> ReleaseSetup:
         """A case and a condition resolved into a release set-up (cosim/setup.py).
 
         simulation  changes to the case's [simulation] for this release only (e.g. t_end_s)
@@ -211,6 +213,12 @@ class ReleaseSimulator:
                                     self.store.path.name)
         ej_par = apply_overrides(ej_par, ejector_overrides, self.ejector.vr, self.ejector.causality,
                                  self.ejector.path.name)
+        for role, par, inst, over in (("store", store_par, self.store, store_overrides),
+                                      ("ejector", ej_par, self.ejector, ejector_overrides)):
+            # the set as the FMU gets it (cosim/parameters.py); an override not named in sources
+            # is blamed on the override, what the case gave on the case file
+            named = {k: f"{inst.path.name} override" for k in over or {}}
+            check_parameters(role, par, inst, {**named, **(sources or {}).get(role, {})}, str(case.file))
         clear = self.clearance_model(cond)
         check_clear_distance(case, cond, self._swing_radius(cond))
         if aero_data is None:  # the files' paths as the tables carry them (str of case.aero_files)
@@ -232,7 +240,8 @@ class ReleaseSimulator:
 
     def run(self, cond: Condition, record: bool = True, steps_scale: float = 1.0, aero_on: bool = True,
             ejector_on: bool = True, aero_data: AeroData | None = None, store_overrides: dict | None = None,
-            ejector_overrides: dict | None = None, simulation: dict | None = None) -> ReleaseResult:
+            ejector_overrides: dict | None = None, simulation: dict | None = None,
+            sources: dict | None = None) -> ReleaseResult:
         """Simulate one release.
 
         record       keep the time history (a DataFrame in the result)
@@ -244,11 +253,13 @@ class ReleaseSimulator:
         store_overrides, ejector_overrides  {FMU variable: value} applied last,
                      for parameters the case does not expose (flight-test tuning)
         simulation   changes to the case's [simulation] for this release (t_end_s, clear_distance_m...)
+        sources      {"store"|"ejector": {variable: where its override came from}} (a file), named
+                     when the final parameter set is refused (cosim/parameters.py)
         """
         wall0 = time.perf_counter()
         setup = self.prepare(cond, steps_scale=steps_scale, aero_on=aero_on, ejector_on=ejector_on,
                              aero_data=aero_data, store_overrides=store_overrides,
-                             ejector_overrides=ejector_overrides, simulation=simulation)
+                             ejector_overrides=ejector_overrides, simulation=simulation, sources=sources)
         return self.run_setup(setup, record=record, wall0=wall0)
 
     def run_setup(self, setup: ReleaseSetup, record: bool = True, wall0: float | None = None) -> ReleaseResult:
@@ -289,15 +300,8 @@ class ReleaseSimulator:
         return out
 
 
-# The project's ejector records a piston's travel through a first-order lag of time constant
-# tau_travel (modelica/EjectorElasticWing.mo).  RK4 substeps much longer than it lose impulse
-# without a word: measured on the SPICE ejector at 90 % efficiency, 2e-4 s loses 1e-5 of the
-# impulse, 5e-4 s 0.08 %, 1e-3 s 1.4 %.
-MAX_SUBSTEP_PER_TAU = 2.0
-
-
 def check_substeps(case: Case, ejector: FMUInstance) -> None:
-    """Refuse an ejector substep that would silently lose accuracy (see MAX_SUBSTEP_PER_TAU)."""
+    """Refuse an ejector substep that would silently lose accuracy (cosim/parameters.py MAX_SUBSTEP_PER_TAU)."""
     tau = ejector.start.get("tau_travel")
     sub = case.spec.simulation.ejector_max_substep_s
     if tau and sub > MAX_SUBSTEP_PER_TAU * tau:

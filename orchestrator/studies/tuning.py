@@ -68,6 +68,7 @@ from ..case.loader import Case, CaseError, validate_condition
 from ..case.schema import Condition
 from ..core.errors import InputError, SimulationError
 from ..core.files import read_text_file, write_json
+from ..cosim.parameters import tuning_range
 from ..cosim.simulator import ReleaseSimulator
 from ..physics.aero_data import COEFFICIENTS
 from .cts import simulated_duration
@@ -251,8 +252,7 @@ def resolve_parameters(specs, case: Case, sim, cond: Condition, source: str = "t
             mv = next(v for v in inst.md.modelVariables if v.name == key)
             lo = float(mv.min) if getattr(mv, "min", None) is not None else -math.inf
             hi = float(mv.max) if getattr(mv, "max", None) is not None else math.inf
-            lo_in = hi_in = True
-            txt = f"[{lo:g}, {hi:g}] (the FMU's min/max)" if math.isfinite(lo) or math.isfinite(hi) else "any finite number"
+            lo, lo_in, hi, hi_in, txt = tuning_range(kind, key, lo, hi)  # and the rule of the FMU parameter set
             unit = getattr(mv, "unit", None) or ""
             if store_par is None:
                 store_par, ej_par, _ = sim.fmu_parameters(cond, math.radians(case.alpha_A_deg(cond)))

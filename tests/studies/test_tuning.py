@@ -163,6 +163,8 @@ def meas_file(spice, tmp_path):
     ("aero:Cn", 0.1, 0.5, r"start 0 is outside the bounds \[0\.1, 0\.5\]"),
     ("store:Iyyy", 900.0, 1100.0, r"Store6DOF\.fmu has no Real parameter 'Iyyy'; closest: \['Iyy'"),
     ("ejector:z_fwd", -1.0, 1.0, r"EjectorElasticWing\.fmu has no Real parameter 'z_fwd'"),
+    ("store:m", -100.0, 2000.0, r"bounds \[-100, 2000\] go outside the parameter's range \(> 0 and <= 20000: the store mass"),
+    ("ejector:k_wing", -1e6, 1e7, r"bounds \[-1e\+06, 1e\+07\] go outside the parameter's range \(> 0: the wing's"),
 ])
 def test_bad_parameters_are_named(spice, meas_file, tmp_path, name, lo, hi, message):
     case, sim = spice
