@@ -155,7 +155,8 @@ class VariantAxis(_Spec):
 
 
 class StoreSpec(_Spec):
-    """The released store, built in frame b (origin at ``cg_station`` aft of the nose)."""
+    """The released store, built in frame b (origin at ``cg_station`` aft of the nose, inside the body:
+    0 < cg_station < the body length, checked by ``load_geometry``)."""
 
     name: Identifier
     cg_station: PositiveLength
@@ -387,6 +388,10 @@ def load_geometry(source: str | Path | Mapping, source_name: str | None = None) 
         spec = GeometrySpec.model_validate(raw)
     except ValidationError as exc:
         raise _validation_error(exc, raw, name) from None
+    length = body_length(spec.store.body)
+    if not spec.store.cg_station < length:  # the origin of frame b, and the store's mass centre
+        raise GeometryError(f"{name}: field 'store.cg_station': {spec.store.cg_station:g}: allowed > 0 and < "
+                            f"{length:g} m, inside the store body (its length: the segments of store.body)")
     for axis, va in spec.store.variants.items():
         for option in va.options:
             variant_raw = _apply_overrides(raw, axis, option, name)
@@ -396,6 +401,11 @@ def load_geometry(source: str | Path | Mapping, source_name: str | None = None) 
                 err = _validation_error(exc, variant_raw, name)
                 raise GeometryError(f"{err} [with store.variants.{axis} = {option!r}]") from None
     return spec, raw, name, base
+
+
+def body_length(body: BodySpec) -> float:
+    """The length (m) of a body of revolution, nose to tail: its segments laid end to end."""
+    return float(sum(seg.stations[-1] if isinstance(seg, PointsSegment) else seg.length for seg in body.segments))
 
 
 def _profile(body: BodySpec, max_error: float) -> tuple[np.ndarray, np.ndarray, list[float]]:

@@ -1,0 +1,47 @@
+"""Bad geometry input through the command line: exit 2, one line naming the file (geometry.toml
+or the STL file), the field and what is allowed, no traceback, nothing written."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from orchestrator.cli.main import main
+
+ROOT = Path(__file__).resolve().parents[2]
+SPICE = ROOT / "cases" / "f16_spice"
+
+
+@pytest.fixture()
+def case(tmp_path):
+    dst = tmp_path / "case"
+    shutil.copytree(SPICE, dst, ignore=shutil.ignore_patterns("cts", "flight_test"))
+    return dst
+
+
+def _edit(path: Path, old: str, new: str):
+    text = path.read_text()
+    assert old in text, (old, path)
+    path.write_text(text.replace(old, new, 1))
+
+
+def _refused(capsys, case, tmp_path, *expect):
+    out = tmp_path / "out"
+    rc = main(["run", str(case), "--t-end", "0.3", "--out", str(out), "--no-report"])
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    for e in expect:
+        assert e in err, err
+    assert not out.exists()
+    return err
+
+
+@pytest.mark.parametrize("cg", ["100", "4.0", "3.28"])
+def test_a_cg_outside_the_store_body_is_refused(case, tmp_path, capsys, fmu_paths, cg):
+    """The body is 0.95 + 1.60 + 0.73 = 3.28 m long; a CG at 100 m gave a PASS at 3690 in."""
+    _edit(case / "geometry.toml", "cg_station = 1.55 ", f"cg_station = {cg} ")
+    _refused(capsys, case, tmp_path, "geometry.toml: field 'store.cg_station'", f"{float(cg):g}:",
+             "allowed > 0 and < 3.28 m")
