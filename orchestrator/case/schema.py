@@ -11,7 +11,8 @@ Layout of case.toml (see cases/f16_spice/case.toml for a documented example):
     [fmus]        store, ejector: FMU files ("project:Store6DOF" = fmus/Store6DOF.fmu)
     [store]       mass and inertia, piston points
     [ejector]     manufacturer's curve CSV, stroke, nominal efficiency, wing mode
-    [aero]        carriage / freestream CSV templates, reference area and length, blend
+    [aero]        carriage / freestream CSV templates ({configuration}, {span}, {canards}, {wing}),
+                  reference area and length, blend
     [aircraft]    weight, wing area, lift slope: the trim angle of attack at a condition
     [geometry]    the geometry file and the variants it offers
     [configurations.NAME]  aircraft configurations: label, parts left out
@@ -24,6 +25,7 @@ Layout of case.toml (see cases/f16_spice/case.toml for a documented example):
 from __future__ import annotations
 
 import math
+import string
 from typing import Literal
 
 import numpy as np
@@ -88,14 +90,38 @@ class Ejector(_Strict):
     stroke_end_band_m: float = Field(0.002, gt=0, le=0.02)
 
 
+# The placeholders an aero table template may use: the condition's fields (case/loader.py aero_files)
+AERO_PLACEHOLDERS = ("configuration", "span", "canards", "wing")
+
+
+def _check_template(v: str) -> str:
+    """A path template whose only replacement fields are {name} of AERO_PLACEHOLDERS."""
+    allowed = ", ".join(f"{{{k}}}" for k in AERO_PLACEHOLDERS)
+    try:
+        fields = [(f, spec, conv) for _, f, spec, conv in string.Formatter().parse(v) if f is not None]
+    except ValueError as err:  # an unmatched brace
+        raise ValueError(f"not a valid path template ({err}); placeholders are {allowed}, a literal brace is "
+                         f"written {{{{ or }}}}") from None
+    for f, spec, conv in fields:
+        if f not in AERO_PLACEHOLDERS or spec or conv:
+            shown = "{" + f + (f"!{conv}" if conv else "") + (f":{spec}" if spec else "") + "}"
+            raise ValueError(f"unknown placeholder {shown}; allowed {allowed} (no format spec or conversion)")
+    return v
+
+
 class Aero(_Strict):
-    carriage: str = Field(description="CSV path template, may use {configuration}, {span}, {canards}")
-    freestream: str = Field(description="CSV path template, may use {span}, {canards}")
+    carriage: str = Field(description="CSV path template, may use {configuration}, {span}, {canards}, {wing}")
+    freestream: str = Field(description="CSV path template, may use {span}, {canards} (and {configuration}, {wing})")
     ref_area_m2: float = Field(gt=0)
     ref_length_m: float = Field(gt=0)
     blend: Literal["linear", "step"] = "linear"
     blend_distance_m: float = Field(5.0, gt=0, le=50)
     incidence_deg: float = Field(0.0, ge=-10, le=10, description="store mounting pitch incidence; only 0 for now")
+
+    @field_validator("carriage", "freestream")
+    @classmethod
+    def _templates(cls, v):
+        return _check_template(v)
 
     @field_validator("incidence_deg")
     @classmethod

@@ -1,0 +1,58 @@
+"""Fields of case.toml that were accepted and then failed, misled or ran away, through the command
+line: exit 2, one line naming the file and the field (or the flag) and what is allowed, no
+traceback, nothing written."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from orchestrator.cli.main import main
+
+ROOT = Path(__file__).resolve().parents[2]
+SPICE = ROOT / "cases" / "f16_spice"
+
+
+@pytest.fixture()
+def case(tmp_path):
+    dst = tmp_path / "case"
+    shutil.copytree(SPICE, dst, ignore=shutil.ignore_patterns("cts", "flight_test"))
+    return dst
+
+
+def _set(path: Path, key: str, value: str):
+    """Replace the line ``key = ...`` of a TOML file."""
+    lines = path.read_text().splitlines()
+    hits = [i for i, line in enumerate(lines) if line.split("=")[0].strip() == key]
+    assert len(hits) == 1, (key, path)
+    lines[hits[0]] = f"{key} = {value}"
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _refused(capsys, case, tmp_path, *expect, flags=()):
+    out = tmp_path / "out"
+    rc = main(["run", str(case), "--t-end", "0.3", "--out", str(out), "--no-report", *flags])
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    for e in expect:
+        assert e in err, err
+    assert not out.exists()
+    return err
+
+
+ALLOWED = "allowed {configuration}, {span}, {canards}, {wing}"
+
+
+@pytest.mark.parametrize("key, template, expect", [
+    ("carriage", '"aero/carriage_{configuration}_{bogus}.csv"', f"unknown placeholder {{bogus}}; {ALLOWED}"),
+    ("carriage", '"aero/carriage_{configuration}_{span.x}.csv"', f"unknown placeholder {{span.x}}; {ALLOWED}"),
+    ("carriage", '"aero/carriage_{configuration}_{span"', "not a valid path template (expected '}' before end"),
+    ("freestream", '"aero/freestream_{0}.csv"', f"unknown placeholder {{0}}; {ALLOWED}"),
+    ("freestream", '"aero/freestream_{span!r}.csv"', f"unknown placeholder {{span!r}}; {ALLOWED}"),
+])
+def test_bad_aero_table_placeholders(case, tmp_path, capsys, fmu_paths, key, template, expect):
+    _set(case / "case.toml", key, template)
+    _refused(capsys, case, tmp_path, "case.toml: field 'aero." + key + "'", expect)
