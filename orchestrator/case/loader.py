@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import ValidationError
 
+from ..core.bounds import bound_message, field_constraints
 from ..core.errors import InputError
 from ..core.files import read_text_file
 from ..core.units import metres_from_feet
@@ -44,6 +45,7 @@ from ..physics.aero_data import AeroData, load_aero
 from ..physics.atmosphere import atmosphere
 from ..physics.ejection import TABLE_POINTS
 from ..physics.trim import trimmed_alpha_deg
+from . import schema
 from .schema import CaseFile, Condition
 
 ROOT = Path(__file__).resolve().parent.parent.parent  # the project folder (fmus/ holds the built FMUs)
@@ -161,11 +163,14 @@ def _fmt_loc(loc) -> str:
 
 
 def _pydantic_message(file: Path, err: ValidationError, prefix: str = "", flags: dict | None = None) -> str:
+    model = getattr(schema, err.title, None)  # the model that failed (CaseFile, Condition, Simulation)
     lines = []
     for e in err.errors():
         loc = _fmt_loc(e["loc"])
         got = e.get("input")
         field0 = str(e["loc"][0]) if e["loc"] else ""
+        # a bound broken, or NaN/inf: the field's whole range (core/bounds.py)
+        e = {**e, "msg": bound_message(e, field_constraints(model, e["loc"])) or e["msg"]}
         if flags and field0 in flags:
             lines.append(f"{flags[field0]} {got!r}: {e['msg']}")
             continue

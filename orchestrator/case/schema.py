@@ -29,7 +29,7 @@ import string
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator, model_validator
 
 from ..physics.aero_data import COEFFICIENTS
 
@@ -37,13 +37,14 @@ AERO_DELTA_MAX = 5.0  # |aero delta| a condition allows (Condition.aero_deltas)
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # no NaN or infinity in any number of a case: they pass every bound unseen (NaN compares false)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class CaseInfo(_Strict):
     name: str
     description: str = ""
-    allow_external_paths: bool = Field(False, description="let paths of the case point outside its folder "
+    allow_external_paths: StrictBool = Field(False, description="let paths of the case point outside its folder "
                                                           "(refused by default: a case is a self-contained folder)")
 
 

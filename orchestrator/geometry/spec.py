@@ -21,6 +21,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 
+from ..core.bounds import bound_message, field_constraints
 from ..core.errors import InputError
 from ..core.files import read_text_file
 from .shapes import (DEFAULT_MAX_SURFACE_ERROR, ConvexPiece, GeometryError, Part, body_of_revolution, box_piece, carrier_surface_panels,
@@ -330,7 +331,10 @@ def _validation_error(exc: ValidationError, raw: Mapping, source: str) -> Geomet
         loc = tuple(err["loc"])
         where = _format_loc(loc, raw)
         msg = err["msg"]
-        if err["type"] == "extra_forbidden":
+        better = bound_message(err, field_constraints(GeometrySpec, loc))  # the whole range (core/bounds.py)
+        if better is not None:
+            msg = better
+        elif err["type"] == "extra_forbidden":
             owner = _model_at(loc)
             allowed = ", ".join(owner.model_fields) if owner else "see the schema"
             msg = f"unknown field; allowed here: {allowed}"

@@ -56,3 +56,39 @@ ALLOWED = "allowed {configuration}, {span}, {canards}, {wing}"
 def test_bad_aero_table_placeholders(case, tmp_path, capsys, fmu_paths, key, template, expect):
     _set(case / "case.toml", key, template)
     _refused(capsys, case, tmp_path, "case.toml: field 'aero." + key + "'", expect)
+
+
+@pytest.mark.parametrize("key, value, expect", [
+    ("mass_kg", "nan", "field 'store.mass_kg': must be a finite number, allowed > 0 and <= 20000"),
+    ("mass_kg", "inf", "field 'store.mass_kg': must be a finite number, allowed > 0 and <= 20000"),
+    ("mass_kg", "30000.0", "field 'store.mass_kg': Input should be less than or equal to 20000; allowed > 0 and <= 20000"),
+    ("Ixy_kgm2", "nan", "field 'store.Ixy_kgm2': must be a finite number"),  # unbounded: NaN passed every check
+    ("mach", "nan", "field 'nominal.mach': must be a finite number, allowed > 0.05 and < 3"),
+    ("allow_external_paths", '"yes"', "field 'case.allow_external_paths': allowed true or false"),
+    ("allow_external_paths", "1", "field 'case.allow_external_paths': allowed true or false"),
+])
+def test_non_numbers_and_non_booleans_are_named_with_the_whole_range(case, tmp_path, capsys, fmu_paths, key, value,
+                                                                    expect):
+    if key == "allow_external_paths":
+        _edit_first(case / "case.toml", "[case]\n", f"[case]\n{key} = {value}\n")
+    elif key == "mach":  # [nominal]'s (the envelope has a list)
+        _edit_first(case / "case.toml", "mach = 0.95\n", f"mach = {value}\n")
+    else:
+        _set(case / "case.toml", key, value)
+    _refused(capsys, case, tmp_path, "case.toml: ", expect)
+
+
+@pytest.mark.parametrize("flag, value, expect", [
+    ("--mach", "nan", "--mach nan: must be a finite number, allowed > 0.05 and < 3"),
+    ("--load-factor", "inf", "--load-factor inf: must be a finite number, allowed >= 0 and <= 9"),
+    ("--mach", "5", "--mach 5.0: Input should be less than 3; allowed > 0.05 and < 3"),
+])
+def test_flags_that_are_no_number_or_out_of_range_give_the_whole_range(case, tmp_path, capsys, fmu_paths, flag,
+                                                                       value, expect):
+    _refused(capsys, case, tmp_path, expect, flags=(flag, value))
+
+
+def _edit_first(path: Path, old: str, new: str):
+    text = path.read_text()
+    assert old in text, (old, path)
+    path.write_text(text.replace(old, new, 1))

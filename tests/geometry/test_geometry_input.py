@@ -45,3 +45,11 @@ def test_a_cg_outside_the_store_body_is_refused(case, tmp_path, capsys, fmu_path
     _edit(case / "geometry.toml", "cg_station = 1.55 ", f"cg_station = {cg} ")
     _refused(capsys, case, tmp_path, "geometry.toml: field 'store.cg_station'", f"{float(cg):g}:",
              "allowed > 0 and < 3.28 m")
+
+
+def test_a_geometry_nan_is_no_number(case, tmp_path, capsys, fmu_paths):
+    _edit(case / "geometry.toml", "cg_station = 1.55 ", "cg_station = nan ")
+    out = tmp_path / "out"
+    assert main(["run", str(case), "--t-end", "0.3", "--out", str(out), "--no-report"]) == 2
+    err = capsys.readouterr().err
+    assert "field 'store.cg_station': must be a finite number, allowed > 0 (got nan)" in err, err
