@@ -192,16 +192,28 @@ class Condition(_Strict):
         return v
 
 
+# Lower bounds of the steps, tolerances of a release's cost: each keeps the longest release
+# (t_end_s = 10 s) bounded in time and memory, and none is near what the accuracy needs.  A
+# communication step costs ~50 us and one row of the history: at most 2e5 steps while the
+# ejector strokes, 1e5 after it.  An RK4 substep (C, fmi2DoStep) costs ~0.1-0.5 us: at most 1e7
+# per FMU and release, 100 per tau_travel of the project's ejector (1e-4 s).  (1e-12 s ran for
+# hours.)  The geometry's max_surface_error has its own (geometry/spec.py).
+MIN_STEP_STROKE_S = 5e-5
+MIN_STEP_FREE_S = 1e-4
+MIN_SUBSTEP_S = 1e-6
+
+
 class Simulation(_Strict):
     t_end_s: float = Field(1.0, gt=0, le=10)
-    step_stroke_s: float = Field(2.5e-4, gt=0, le=0.01, description="communication step while the ejector strokes")
-    step_free_s: float = Field(2.0e-3, gt=0, le=0.05, description="communication step afterwards")
+    step_stroke_s: float = Field(2.5e-4, ge=MIN_STEP_STROKE_S, le=0.01,
+                                 description="communication step while the ejector strokes")
+    step_free_s: float = Field(2.0e-3, ge=MIN_STEP_FREE_S, le=0.05, description="communication step afterwards")
     clear_distance_m: float = Field(3.0, gt=0, description="stop once clear of every part by this")
     exact_clearance_within_m: float = Field(
         0.5, gt=0, description="parts farther than this (by a certified lower bound) are not sent to FCL; their "
         "recorded distance is that lower bound. d_min below it is always exact")
-    store_max_substep_s: float = Field(5.0e-4, gt=0, le=0.01)
-    ejector_max_substep_s: float = Field(5.0e-5, gt=0, le=0.001)
+    store_max_substep_s: float = Field(5.0e-4, ge=MIN_SUBSTEP_S, le=0.01)
+    ejector_max_substep_s: float = Field(5.0e-5, ge=MIN_SUBSTEP_S, le=0.001)
 
     @model_validator(mode="after")
     def _steps(self):

@@ -31,6 +31,7 @@ from .shapes import (DEFAULT_MAX_SURFACE_ERROR, ConvexPiece, GeometryError, Part
 # Geometry description (TOML) -> validated model
 # --------------------------------------------------------------------------------------
 
+MIN_SURFACE_ERROR = 1e-5  # m, the smallest max_surface_error (GeometrySpec)
 PositiveLength = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegativeLength = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -240,7 +241,10 @@ class GeometrySpec(_Spec):
     """A whole geometry file: the store (frame b) and the aircraft parts (frame A)."""
 
     title: str = ""
-    max_surface_error: Annotated[float, Field(gt=0, le=1e-3)] = DEFAULT_MAX_SURFACE_ERROR
+    # >= 1e-5 m (0.0004 in, below the 0.001 in distances are given to): a body's facets and profile
+    # points grow as 1/sqrt of it, its hull as 1/it (1e-5 m: 448 facets on the 0.395 m tank, 5 s for a
+    # 0.3 s release; 1e-12 m took 24 GB)
+    max_surface_error: Annotated[float, Field(ge=MIN_SURFACE_ERROR, le=1e-3)] = DEFAULT_MAX_SURFACE_ERROR
     store: StoreSpec
     aircraft: AircraftSpec
 

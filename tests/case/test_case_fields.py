@@ -92,3 +92,16 @@ def _edit_first(path: Path, old: str, new: str):
     text = path.read_text()
     assert old in text, (old, path)
     path.write_text(text.replace(old, new, 1))
+
+
+@pytest.mark.parametrize("key, value, expect", [
+    ("store_max_substep_s", "1e-7", "allowed >= 1e-06 and <= 0.01 (got 1e-07)"),
+    ("ejector_max_substep_s", "5e-7", "allowed >= 1e-06 and <= 0.001 (got 5e-07)"),
+    ("step_stroke_s", "2e-5", "allowed >= 5e-05 and <= 0.01 (got 2e-05)"),
+    ("step_free_s", "5e-5", "allowed >= 0.0001 and <= 0.05 (got 5e-05)"),
+])
+def test_steps_too_short_to_finish_are_refused(case, tmp_path, capsys, fmu_paths, key, value, expect):
+    """store_max_substep_s = 1e-12 ran for hours (1e12 RK4 substeps per simulated second); values
+    just below the bounds here (the code before the bounds simulates them in seconds)."""
+    _set(case / "case.toml", key, value)
+    _refused(capsys, case, tmp_path, f"case.toml: field 'simulation.{key}'", expect)

@@ -47,6 +47,19 @@ def test_a_cg_outside_the_store_body_is_refused(case, tmp_path, capsys, fmu_path
              "allowed > 0 and < 3.28 m")
 
 
+def test_a_surface_error_too_fine_to_build_is_refused(case, tmp_path, capsys, fmu_paths):
+    """1e-12 m grew the process to 24 GB (facets and profile points grow as 1/sqrt of it); 5e-6 m
+    here, just below the bound (the code before it built and ran that in ~15 s)."""
+    _edit(case / "geometry.toml", "max_surface_error = 0.00025", "max_surface_error = 5e-6")
+    out = tmp_path / "out"
+    rc = main(["run", str(case), "--t-end", "0.3", "--out", str(out), "--no-report"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "Traceback" not in err and not out.exists(), err
+    assert "geometry.toml: invalid geometry description" in err, err
+    assert "field 'max_surface_error': Input should be greater than or equal to 0.00001; allowed >= 1e-05 and " \
+           "<= 0.001 (got 5e-06)" in err, err
+
+
 def test_a_geometry_nan_is_no_number(case, tmp_path, capsys, fmu_paths):
     _edit(case / "geometry.toml", "cg_station = 1.55 ", "cg_station = nan ")
     out = tmp_path / "out"
