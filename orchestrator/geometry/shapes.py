@@ -87,7 +87,10 @@ class ConvexPiece:
         try:
             hull = ConvexHull(pts)
         except QhullError as exc:  # flat or degenerate: zero thickness, collinear points
-            raise GeometryError(f"piece {self.name!r}: points span no volume (zero thickness?): {exc}") from None
+            # Qhull's first line says what (its dozens of further lines are its options and state)
+            what = next((line.strip() for line in str(exc).splitlines() if line.strip()), "")
+            raise GeometryError(f"piece {self.name!r}: {len(pts)} points span no volume (flat or degenerate: no "
+                                f"3-D hull; zero thickness?): {what}") from None
         keep = hull.vertices
         remap = np.full(len(pts), -1, dtype=np.int64)
         remap[keep] = np.arange(len(keep))

@@ -6,6 +6,7 @@ in its body frame b placed in A by its pose.
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -36,20 +37,52 @@ def load_stl_part(
     """
 
     path = Path(path)
-    import trimesh  # here: half a second to import, and only STL shapes need it
-
-    try:
-        mesh = trimesh.load(path, force="mesh")
-    except Exception as exc:  # trimesh raises many types for unreadable files
-        raise GeometryError(f"{path}: cannot read STL: {exc}") from None
-    if mesh.is_empty:
-        raise GeometryError(f"{path}: STL holds no triangles")
+    mesh = _read_mesh(path)
     name = name or path.stem
     off = np.asarray(translation, float)
     pieces = []
     for k, comp in enumerate(mesh.split(only_watertight=False)):
-        pieces.append(ConvexPiece(f"{name}_{k}", np.asarray(comp.vertices, float) * scale + off))
+        try:
+            pieces.append(ConvexPiece(f"{name}_{k}", np.asarray(comp.vertices, float) * scale + off))
+        except GeometryError as exc:  # flat or degenerate: a hull needs a volume
+            raise GeometryError(f"{path}: component {k} ({len(comp.vertices)} vertices): {exc}") from None
     return Part(name, tuple(pieces))
+
+
+def _stl_bytes(path: Path) -> bytes:
+    """The file's bytes as trimesh can read them without guessing a text encoding (it would need
+    charset_normalizer for anything but UTF-8): a binary STL's free-text header blanked, an ASCII
+    STL as UTF-8 (Latin-1 names re-encoded); anything else is no STL (named)."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise GeometryError(f"{path}: cannot read the STL file: {exc.strerror or exc}") from None
+    n = int.from_bytes(data[80:84], "little") if len(data) >= 84 else None
+    if n is not None and len(data) == 84 + 50 * n:
+        return bytes(80) + data[80:]  # binary: 80-byte header, count, 50 bytes per triangle
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        text = data.decode("latin-1")
+    if not text.lstrip().lower().startswith("solid") or "\x00" in text:
+        size = f"its size, {len(data)} bytes, is not 84 + 50 x the {n} triangles its header counts" if n is not None \
+            else f"{len(data)} bytes are shorter than its 84-byte header"
+        raise GeometryError(f"{path}: not a valid STL file: neither a binary STL ({size}) nor an ASCII STL "
+                            f"(text that starts with 'solid')")
+    return text.encode("utf-8")
+
+
+def _read_mesh(path: Path):
+    import trimesh  # here: half a second to import, and only STL shapes need it
+
+    data = _stl_bytes(path)
+    try:
+        mesh = trimesh.load(io.BytesIO(data), file_type="stl", force="mesh")
+    except Exception as exc:  # trimesh raises many types for unreadable files
+        raise GeometryError(f"{path}: not a valid STL file: {type(exc).__name__}: {exc}") from None
+    if mesh.is_empty:
+        raise GeometryError(f"{path}: STL holds no triangles")
+    return mesh
 
 
 def place_store(store_pieces: Iterable[ConvexPiece], R_A_b: np.ndarray, r_A: Sequence[float]) -> Part:
