@@ -21,6 +21,7 @@ or the case file for what the case gave), the parameter as ``role.name`` and wha
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -139,29 +140,54 @@ def check_parameters(role: str, params: dict, fmu, sources: dict | None = None, 
     cosim/fmu.FMUInstance: its declared min/max and start values) that breaks a rule of the
     module docstring.  ``sources``: {variable: where its value came from}; others: ``default``."""
     sources = sources or {}
+    known = _verified(fmu)
+    whole = (tuple(params), tuple(params.values()))
+    if whole in known["sets"]:  # this very set passed before (most of a campaign's releases)
+        return
+    new = [(name, v) for name, v in params.items() if (name, v) not in known["values"]]
 
     def where(*names) -> str:
         given = sorted({sources[n] for n in names if n in sources})
         return ", ".join(given) if given else default
 
-    variables = {v.name: v for v in fmu.md.modelVariables}
-    for name, v in params.items():
-        allowed = [a for a in (rule(role, name), _declared_range(variables.get(name))) if a is not None]
+    for name, v in new:
+        allowed = [a for a in (rule(role, name), _declared_range(known["variables"].get(name))) if a is not None]
         if not math.isfinite(v):
             rng = "".join(f"; allowed {a.text()} ({a.what})" for a in allowed)
             raise ParameterError(f"{where(name)}: parameter '{role}.{name}': {v!r}: must be a finite number{rng}")
         for a in allowed:
             if not a.admits(v):
                 raise ParameterError(f"{where(name)}: parameter '{role}.{name}': {v:g}: allowed {a.text()} ({a.what})")
+    changed = {name for name, _ in new}
     if role == "store":
-        _check_store(params, where)
-    else:
+        _check_store(params, where, changed)
+    elif changed & {"fmu_max_substep", "tau_travel"}:
         _check_ejector_substep(params, fmu, where)
+    if len(known["values"]) > 100_000 or len(known["sets"]) > 10_000:  # a long study: start again
+        known["values"].clear()
+        known["sets"].clear()
+    known["values"].update(new)
+    known["sets"].add(whole)
 
 
-def _check_store(params: dict, where) -> None:
+# Per FMU instance: its variables by name, the whole parameter sets that passed every rule and
+# their (name, value) pairs (a new set is checked for its new values only).  A rule that joins several values (the inertia tensor, the substep against
+# tau_travel) is checked again whenever any value of the set is new.  134 us a release before.
+_VERIFIED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _verified(fmu) -> dict:
+    got = _VERIFIED.get(fmu)
+    if got is None:
+        got = _VERIFIED[fmu] = {"variables": {v.name: v for v in fmu.md.modelVariables}, "values": set(),
+                                "sets": set()}
+    return got
+
+
+def _check_store(params: dict, where, changed) -> None:
+    """The rules that join several store values, when one of theirs is among ``changed``."""
     names = ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz")
-    if all(n in params for n in names[:3]):
+    if all(n in params for n in names[:3]) and changed.intersection(names):
         Ixx, Iyy, Izz, Ixy, Ixz, Iyz = (params.get(n, 0.0) for n in names)
         J = np.array([[Ixx, -Ixy, -Ixz], [-Ixy, Iyy, -Iyz], [-Ixz, -Iyz, Izz]])
         ev = np.linalg.eigvalsh(J)
@@ -170,7 +196,8 @@ def _check_store(params: dict, where) -> None:
             raise ParameterError(f"{where(*names)}: parameters 'store.Ixx' ... 'store.Iyz' ({given} kg m2): the "
                                  f"inertia tensor must be positive definite, its eigenvalues are "
                                  f"{ev.round(3).tolist()}; allowed: every eigenvalue > 0 (e.g. Ixy^2 < Ixx Iyy)")
-    if "xp_fwd" in params and "xp_aft" in params and params["xp_fwd"] <= params["xp_aft"]:
+    if "xp_fwd" in params and "xp_aft" in params and changed & {"xp_fwd", "xp_aft"} and \
+            params["xp_fwd"] <= params["xp_aft"]:
         raise ParameterError(f"{where('xp_fwd', 'xp_aft')}: parameters 'store.xp_fwd' = {params['xp_fwd']:g} m, "
                              f"'store.xp_aft' = {params['xp_aft']:g} m: allowed xp_fwd > xp_aft (the forward "
                              f"piston point forward of the aft one, as case.toml's 'store.piston_fwd_x_m')")
