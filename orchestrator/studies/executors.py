@@ -44,7 +44,7 @@ from concurrent.futures.process import BrokenProcessPool
 
 from typing import TYPE_CHECKING
 
-from ..core.errors import InputError
+from ..core.errors import InputError, SimulationError
 from ..core.files import json_safe, process_alive
 from .forkserver import context as forkserver_context
 from .forkserver import default_start_method
@@ -56,9 +56,8 @@ logger = logging.getLogger(__name__)
 
 if TYPE_CHECKING:
     from ..cosim.simulator import ReleaseSimulator
-# The case loader and the simulator (scipy, FCL, the FMUs) are imported in the functions that
-# run releases: the parent can start its pool before it has imported them itself
-# (cli/campaign.py), and the workers' imports overlap its own.
+# The case loader and the simulator (scipy, FCL, the FMUs) are imported in the functions that run
+# releases: the parent can start its pool before it has imported them (cli/campaign.py).
 
 # -- running one task (in a worker) --------------------------------------------
 
@@ -275,6 +274,7 @@ class LocalPoolExecutor:
         self._starter = None  # the thread of start_in_background, until joined
         self._starting = False  # that thread has not finished (under _start_lock)
         self._pending: list = []  # (case_ref, warm) of each start() made meanwhile, for that thread
+        self._spawn_failures = 0  # pool.submit that could not start a worker, in a row (_fill_window)
         self._start_lock = threading.Lock()
         self._spool = None  # make_spool's folder while a pool may write to it
         self.restarts = 0
@@ -426,23 +426,7 @@ class LocalPoolExecutor:
             while pending or inflight or more:
                 pending.extend(more)
                 more.clear()
-                pool = self._get_pool(case_ref)
-                submit_broken = False
-                while pending and len(inflight) < self.window:
-                    if pending[0]["run_id"] in isolate and inflight:
-                        break  # a suspect runs alone
-                    chunk = self._next_chunk(pending, isolate)
-                    try:
-                        fut = pool.submit(run_chunk, self.fn, case_ref, chunk, self._spool_folder())
-                    except BrokenProcessPool:
-                        # a worker died since the last wait: the pool refuses new work;
-                        # the tasks stay first in line, the futures in flight fail below
-                        pending.extendleft(reversed(chunk))
-                        submit_broken = True
-                        break
-                    inflight[fut] = chunk
-                    if chunk[0]["run_id"] in isolate:
-                        break
+                submit_broken = self._fill_window(self._get_pool(case_ref), case_ref, pending, inflight, isolate)
                 if submit_broken and not inflight:
                     self._restart()
                     continue
@@ -486,6 +470,39 @@ class LocalPoolExecutor:
         except BaseException:
             self._stop_and_salvage(ready, inflight)
             raise
+
+    MAX_SPAWN_FAILURES = 3  # a pool that cannot start a worker so many times in a row is given up
+
+    def _fill_window(self, pool, case_ref: CaseRef, pending: deque, inflight: dict, isolate: set) -> bool:
+        """Submit chunks until the window is full; whether the pool refused one (its tasks stay first
+        in line): a worker died (BrokenProcessPool: the futures in flight fail in the wait), or the
+        pool could not start its replacement (the fork server killed mid-request: EOFError), then the
+        chunks in flight go back in line too and the caller starts a new pool."""
+        while pending and len(inflight) < self.window:
+            if pending[0]["run_id"] in isolate and inflight:
+                break  # a suspect runs alone
+            chunk = self._next_chunk(pending, isolate)
+            try:
+                fut = pool.submit(run_chunk, self.fn, case_ref, chunk, self._spool_folder())
+            except BrokenProcessPool:
+                pending.extendleft(reversed(chunk))
+                return True
+            except (OSError, EOFError) as exc:
+                self._spawn_failures += 1
+                why = f"the local pool could not start a worker ({type(exc).__name__}: {exc})"
+                if self._spawn_failures >= self.MAX_SPAWN_FAILURES:
+                    raise SimulationError(f"{why} {self._spawn_failures} times in a row; every finished release "
+                                          f"is stored: run the same command again to resume") from None
+                logger.warning(f"{why}: starting a new pool")
+                for running in [chunk, *reversed(list(inflight.values()))]:
+                    pending.extendleft(reversed(running))
+                inflight.clear()
+                return True
+            self._spawn_failures = 0
+            inflight[fut] = chunk
+            if chunk[0]["run_id"] in isolate:
+                break
+        return False
 
     def _stop_and_salvage(self, ready: deque, inflight: dict) -> None:
         """Ctrl-C or the consumer gave up: let the runs in flight finish (a worker ignores SIGINT

@@ -936,6 +936,45 @@ def _ok(case_ref, task):
     return {**task, "status": "ok", "reason": "", "summary": None, "pid": os.getpid()}
 
 
+def test_a_pool_that_cannot_start_a_worker_is_started_again_and_nothing_is_lost(monkeypatch):
+    """pool.submit starts a worker to replace a dead one through the fork server; with the server
+    killed in the middle of that request it raised EOFError out of the campaign (a traceback, seen
+    once in a loaded full suite).  Now the pool is started again and every task runs once; a pool
+    that never starts a worker is given up with a named error after three tries."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from orchestrator.core.errors import SimulationError
+
+    real = ProcessPoolExecutor.submit
+    calls = {"n": 0}
+
+    def flaky(self, *a, **k):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise EOFError("unexpected EOF")
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(ProcessPoolExecutor, "submit", flaky)
+    tasks = [{"run_id": f"{i:064x}", "label": f"t{i}"} for i in range(40)]
+    ex = LocalPoolExecutor(2, fn=_ok)
+    try:
+        got = [r["run_id"] for r in ex.map_unordered(CaseRef("/nonexistent-case"), tasks)]
+        assert sorted(got) == [t["run_id"] for t in tasks] and ex.restarts == 1
+    finally:
+        ex.close()
+
+    def never(self, *a, **k):
+        raise EOFError("unexpected EOF")
+
+    monkeypatch.setattr(ProcessPoolExecutor, "submit", never)
+    ex = LocalPoolExecutor(2, fn=_ok)
+    try:
+        with pytest.raises(SimulationError, match=r"could not start a worker \(EOFError: [^)]*\) 3 times in a row"):
+            list(ex.map_unordered(CaseRef("/nonexistent-case"), tasks))
+    finally:
+        ex.close()
+
+
 @pytest.mark.parametrize("pool", [False, True])
 def test_tasks_a_record_makes_possible_join_the_same_run_once_each(tmp_path, pool, ok_summary):
     """run_tasks' ``follow``: the tasks it returns for a record (a stage 2 once its group is in) run
