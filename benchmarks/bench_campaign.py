@@ -18,7 +18,10 @@ pool start, the three stages, the tables.  In the same run:
   records' own clocks) and the rest of the wall time, the serial part (start-up to the first
   release, the tables after the last, the pool): the efficiency of the releases alone, and the
   most the whole command's efficiency could reach with that serial part and the releases
-  halved exactly.
+  halved exactly;
+- a worker's own start: a fresh interpreter that imports the release path and loads the case and
+  its FMUs, nothing else (median of 3): the serial time no campaign on a fresh pool can go below,
+  and the efficiency the command would reach if that were its only serial time.
 
 Before them, start-up: ``storesep run --no-report`` on the SPICE nominal release and
 ``--version``, each its own process, interleaved with the bare interpreter (``python -c pass``,
@@ -130,6 +133,36 @@ def release_floor(case: Path, n: int = 48) -> float:
         return (time.perf_counter() - t0) / len(conds)
 
 
+# A fresh interpreter doing only what a pool worker must before its first release: import the
+# release path (the fork server's preload) and load the case and its simulator (the FMUs); it
+# prints the seconds that took, after the interpreter's own start
+WORKER_START = """
+import importlib, sys, time
+t0 = time.perf_counter()
+from orchestrator.core.threads import single_threaded_numerics
+single_threaded_numerics()
+from orchestrator.studies.forkserver import FORKSERVER_PRELOAD
+for m in FORKSERVER_PRELOAD:
+    importlib.import_module(m)
+from orchestrator.studies.executors import worker_simulator
+from orchestrator.studies.tasks import CaseRef
+worker_simulator(CaseRef.make(sys.argv[1]))
+print(time.perf_counter() - t0, flush=True)
+"""
+
+
+def worker_start(case: Path, bare: float, rounds: int = 3) -> float:
+    """Median seconds of WORKER_START's work plus the bare interpreter's start (``bare``): the
+    serial time no campaign on a fresh pool can go below, whatever it does around its workers."""
+    got = []
+    for _ in range(rounds):
+        proc = subprocess.run([sys.executable, "-c", WORKER_START, str(case)], cwd=ROOT, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"the worker start exited {proc.returncode}: {proc.stderr[-2000:]}")
+        got.append(float(proc.stdout.split()[-1]))
+    return bare + statistics.median(got)
+
+
 def same_tables(a: Path, b: Path) -> bool:
     import pandas as pd
 
@@ -196,8 +229,11 @@ def main(argv=None):
         floor = release_floor(case)
         print(f"one release in process (a sample of the 960, no campaign machinery): {floor * 1e3:.2f} ms; "
               f"floor for 960 on 2 workers {960 * floor / 2:.2f} s = {2 / floor:.0f} releases/s")
+        w_start = worker_start(case, bare)
+        print(f"a worker's own start (a fresh interpreter importing the release path and loading the case and "
+              f"its FMUs, nothing else): {w_start:.2f} s", flush=True)
         rates: dict = {}
-        effs, phase_effs, bounds, outside = [], [], [], []
+        effs, phase_effs, bounds, outside, ceilings = [], [], [], [], []
         for k in range(1, max(1, args.rounds) + 1):
             got = campaign_round(case, base, not args.skip_dask)
             w1 = got["960, 1 worker"][0]
@@ -209,6 +245,8 @@ def main(argv=None):
             # the most the whole command could reach with its serial part as measured here and the
             # releases halved exactly: (S + W1) / (2 (S + W1 / 2)), S the 2-worker run's time outside
             bounds.append((w2 - b2 + b1) / (2 * (w2 - b2) + b1))
+            # and with the worker's own start as the only serial time (no parent, no tables, no pool)
+            ceilings.append((w_start + b1) / (2 * w_start + b1))
             parts = []
             for name, v in got.items():
                 if name in ("tables agree", "busy"):
@@ -222,7 +260,8 @@ def main(argv=None):
                   f"efficiency of the releases {phase_effs[-1]:.2f}; outside them {w1 - b1:.2f} s and {w2 - b2:.2f} s "
                   f"(the first release started at {start1:.2f} and {start2:.2f} s, the command ended {tail1:.2f} and "
                   f"{tail2:.2f} s after the last one; the rest is the pool); with that outside time and the releases halved exactly the "
-                  f"command could reach {bounds[-1]:.2f}; 0.85 needs it under {0.15 * b1 / 0.7:.2f} s", flush=True)
+                  f"command could reach {bounds[-1]:.2f}; 0.85 needs it under {0.15 * b1 / 0.7:.2f} s; with only the "
+                  f"worker's own start ({w_start:.2f} s) outside them, {ceilings[-1]:.2f}", flush=True)
         for name, v in rates.items():
             aim = f" (aim {AIMS[name]}: met in {sum(x >= AIMS[name] for x in v)} of {len(v)})" if name in AIMS else \
                 " (baseline)"
@@ -242,7 +281,8 @@ def main(argv=None):
               f"{statistics.median(o[2] for o in outside):.2f} and {statistics.median(o[3] for o in outside):.2f} s, "
               f"after the last {statistics.median(o[4] for o in outside):.2f} and "
               f"{statistics.median(o[5] for o in outside):.2f} s); bound with that time: median "
-              f"{statistics.median(bounds):.2f}")
+              f"{statistics.median(bounds):.2f}; with only the worker's own start outside the releases: median "
+              f"{statistics.median(ceilings):.2f}")
     finally:
         if not args.keep:
             shutil.rmtree(tmp, ignore_errors=True)
