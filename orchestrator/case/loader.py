@@ -83,14 +83,15 @@ class Case:
     def name(self) -> str:
         return self.spec.case.name
 
-    def condition(self, flags: dict | None = None, **changes) -> Condition:
+    def condition(self, flags: dict | None = None, origin: str | None = None, **changes) -> Condition:
         """The nominal condition with some fields changed, validated.
 
         ``flags``: {condition field: the command-line flag that set it}; an error about one
-        of those fields names the flag, not case.toml."""
+        of those fields names the flag, not case.toml.  ``origin``: where the changes came from
+        (a CTS file's condition line), named instead of case.toml."""
         data = self.spec.nominal.model_dump()
         data.update(changes)
-        return validate_condition(self, data, source="condition", flags=flags)
+        return validate_condition(self, data, source="condition", flags=flags, origin=origin)
 
     def aero_files(self, cond: Condition) -> tuple[Path, Path]:
         keys = {"configuration": cond.configuration, "span": cond.span, "canards": cond.canards, "wing": cond.wing}
@@ -162,7 +163,7 @@ def _fmt_loc(loc) -> str:
     return ".".join(str(p) for p in loc)
 
 
-def _pydantic_message(file: Path, err: ValidationError, prefix: str = "", flags: dict | None = None) -> str:
+def _pydantic_message(file: Path | str, err: ValidationError, prefix: str = "", flags: dict | None = None) -> str:
     model = getattr(schema, err.title, None)  # the model that failed (CaseFile, Condition, Simulation)
     lines = []
     for e in err.errors():
@@ -257,12 +258,15 @@ def case_path(case_file: Path, value: str, field: str, allow_external: bool) -> 
     return resolved
 
 
-def validate_condition(case: Case, data: dict, source: str = "condition", flags: dict | None = None) -> Condition:
-    """A condition dict validated against the schema and the case's variants (``flags``: as in Case.condition)."""
+def validate_condition(case: Case, data: dict, source: str = "condition", flags: dict | None = None,
+                       origin: str | None = None) -> Condition:
+    """A condition dict validated against the schema and the case's variants (``flags``,
+    ``origin``: as in Case.condition)."""
+    where = origin or case.file
     try:
         cond = Condition(**data)
     except ValidationError as err:
-        raise CaseError(_pydantic_message(case.file, err, source, flags)) from None
+        raise CaseError(_pydantic_message(where, err, source, flags)) from None
     g = case.spec.geometry
     checks = [
         ("configuration", cond.configuration, list(case.spec.configurations)),
@@ -274,7 +278,7 @@ def validate_condition(case: Case, data: dict, source: str = "condition", flags:
         if val not in allowed:
             if flags and fname in flags:
                 raise CaseError(f"{flags[fname]} {val!r}: unknown; allowed {allowed} (case {case.file})")
-            raise CaseError(f"{case.file}: field '{source}.{fname}': unknown value {val!r}; allowed {allowed}")
+            raise CaseError(f"{where}: field '{source}.{fname}': unknown value {val!r}; allowed {allowed}")
     return cond
 
 

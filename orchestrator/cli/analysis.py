@@ -19,7 +19,7 @@ def cmd_cts(args) -> int:
         case = load_case(args.case)
         traj = read_cts_trajectory(args.trajectory)
         # the CTS file's '# condition:' line is the base; command-line options change it
-        cond = condition_from_args(case, args, base=traj.condition)
+        cond = condition_from_args(case, args, base=traj.condition, origin=f"{args.trajectory} ('# condition:' line)")
         cmp = compare_cts(case, cond, traj, args.carriage, threshold_in=args.threshold_in,
                           store_fmu=args.store_fmu, ejector_fmu=args.ejector_fmu, t_end_s=args.t_end)
         write_cts_report(args.out, cmp)
@@ -52,7 +52,8 @@ def cmd_tune(args) -> int:
             spec.fit = spec.fit.model_copy(update={"max_evaluations": args.max_evaluations})
         meas_cond = read_measured(spec.measured_file, spec.channels, source=str(spec.file)).condition
         # base: the measured file's header, then the spec's [condition]; the command line changes it
-        cond = condition_from_args(case, args, base={**meas_cond, **spec.condition})
+        cond = condition_from_args(case, args, base={**meas_cond, **spec.condition},
+                                   origin=f"{args.spec} ([condition], or the measured file's condition line)")
         res = tune(case, spec, cond=cond, store_fmu=args.store_fmu, ejector_fmu=args.ejector_fmu,
                    progress=not args.no_progress)
         write_tuning_results(args.out, res)

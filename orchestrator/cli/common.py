@@ -70,11 +70,12 @@ def condition_changes(args) -> tuple[dict, dict]:
     return changes, flags
 
 
-def condition_from_args(case: Case, args, base: dict | None = None) -> Condition:
-    """The case's nominal condition, then ``base`` (e.g. a CTS file's condition), then the flags;
-    checked against the aerodynamic data, an out-of-range value blamed on its flag."""
+def condition_from_args(case: Case, args, base: dict | None = None, origin: str | None = None) -> Condition:
+    """The case's nominal condition, then ``base`` (e.g. a CTS file's condition, named by
+    ``origin``), then the flags; checked against the aerodynamic data, an out-of-range value
+    blamed on its flag."""
     changes, flags = condition_changes(args)
-    cond = case.condition(flags=flags, **{**(base or {}), **changes})
+    cond = case.condition(flags=flags, origin=origin, **{**(base or {}), **changes})
     check_condition_in_data(case, cond, "condition", flags)
     return cond
 

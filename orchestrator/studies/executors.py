@@ -121,7 +121,7 @@ def execute_task(case_ref: CaseRef, task: dict) -> dict:
         if want and have != want:
             return failed_record(task, f"this worker's case files or physics code differ from the client's "
                                        f"(fingerprint {str(have)[:12]} != {want[:12]}): not run", retry=True)
-        cond = validate_condition(sim.case, task["condition"], source=f"run {task['run_id'][:12]}")
+        cond = validate_condition(sim.case, task["condition"], origin="the release's condition")
         res = sim.run(cond, record=False)
         summary = res.summary  # made plain with the record below, in one walk
         status, reason = res.summary.status, res.summary.reason

@@ -540,9 +540,10 @@ def tune(case: Case, spec: TuningSpec, cond: Condition | None = None, sim=None, 
     measured = read_measured(spec.measured_file, spec.channels, source=str(spec.file or "tuning spec"))
     if cond is None:
         try:
-            cond = case.condition(**{**measured.condition, **spec.condition})
+            cond = case.condition(origin=f"{spec.file} ([condition], or the measured file's condition line)",
+                                  **{**measured.condition, **spec.condition})
         except CaseError as err:
-            raise TuningError(f"{spec.file}: field 'condition': {err}") from None
+            raise TuningError(str(err)) from None
     return fit_flight_test(case, cond, measured, spec.parameters, sim=sim, store_fmu=store_fmu,
                            ejector_fmu=ejector_fmu, fit=spec.fit, source=str(spec.file or "tuning spec"),
                            spec_file=spec.file, progress=progress)

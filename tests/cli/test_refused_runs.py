@@ -131,3 +131,24 @@ def test_a_damaged_stored_record_runs_again_on_resume(tmp_path, capsys, fmu_path
     assert "1 run now" in captured.out and "is damaged" in captured.err and str(log) in captured.err
     assert first.split("campaign table")[0].split("from the store):")[1] == \
         captured.out.split("campaign table")[0].split("from the store):")[1]  # the same verdict counts
+
+
+def test_a_bad_condition_names_where_it_came_from_not_case_toml(tmp_path, capsys, fmu_paths):
+    """A CTS file's '# condition:' line with Mach 5 was blamed on case.toml; a release task's bad
+    condition named case.toml and its run id, so a study's reasons never grouped."""
+    from orchestrator.case.loader import load_case
+    from orchestrator.studies.executors import execute_task
+    from orchestrator.studies.tasks import CaseRef
+
+    cts = SPICE / "cts"
+    traj = tmp_path / "t.csv"
+    traj.write_text((cts / "cts_tank_S1_M095_8000ft.csv").read_text().replace("mach=0.95", "mach=5", 1))
+    err = _refused(capsys, ["cts", "--trajectory", str(traj), "--carriage", str(cts / "carriage_cts_tank_S1_X4.csv"),
+                            "--t-end", "0.3", "--out", str(tmp_path / "o")], f"{traj} ('# condition:' line)",
+                   "field 'condition.mach'")
+    assert "case.toml" not in err and not (tmp_path / "o").exists()
+    case = load_case(SPICE)
+    bad = {**case.spec.nominal.model_dump(), "altitude_ft": 1e9}
+    recs = [execute_task(CaseRef.make(SPICE), {"run_id": f"{i:064x}", "condition": bad}) for i in range(2)]
+    assert recs[0]["status"] == "failed" and recs[0]["reason"] == recs[1]["reason"]
+    assert recs[0]["reason"].startswith("CaseError: the release's condition: field 'condition.altitude_ft'")
