@@ -171,8 +171,9 @@ def check_parameters(role: str, params: dict, fmu, sources: dict | None = None, 
 
 
 # Per FMU instance: its variables by name, the whole parameter sets that passed every rule and
-# their (name, value) pairs (a new set is checked for its new values only).  A rule that joins several values (the inertia tensor, the substep against
-# tau_travel) is checked again whenever any value of the set is new.  134 us a release before.
+# their (name, value) pairs (a new set is checked for its new values only; a rule that joins
+# several values, the inertia tensor or the substep against tau_travel, when one of them is new).
+# 134 us per FMU and release before, ~10 after.
 _VERIFIED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 

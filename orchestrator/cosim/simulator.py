@@ -323,10 +323,10 @@ def check_clear_distance(case: Case, cond: Condition, swing_radius_m: float) -> 
     clear = case.spec.simulation.clear_distance_m
     need = swing_radius_m + case.spec.criteria.nominal_in * INCH
     if clear < need:
-        raise CaseError(f"{case.file}: field 'simulation.clear_distance_m' = {clear:g} m is less than the store's swing "
-                        f"radius {swing_radius_m:.3f} m (the farthest point of span {cond.span} from its CG) plus the "
-                        f"nominal criterion {case.spec.criteria.nominal_in:g} in: a rotation alone could bring the "
-                        f"store back within the criterion after the stop; allowed >= {need:.3f} m")
+        raise CaseError(f"{case.file}: field 'simulation.clear_distance_m' = {clear:g} m is less than the store's "
+                        f"swing radius {swing_radius_m:.3f} m (the farthest point of span {cond.span} from its CG) "
+                        f"plus the nominal criterion {case.spec.criteria.nominal_in:g} in: a rotation alone could "
+                        f"bring the store back within the criterion after the stop; allowed >= {need:.3f} m")
 
 
 def _history(recorder: HistoryRecorder, clearance: ClearanceObserver, setup: ReleaseSetup) -> HistoryTable:

@@ -102,7 +102,8 @@ def test_a_worker_count_beyond_four_per_cpu_is_refused(tmp_path, capsys):
 
     n = 4 * (os.cpu_count() or 1)
     for cmd in (["campaign"], ["montecarlo"], ["boundary", "--configuration", "tank", "--span", "S2"]):
-        _refused(capsys, [*cmd, "--workers", str(n + 1), "--out", str(tmp_path / "o")], f"--workers {n + 1}: allowed 1 to {n}")
+        _refused(capsys, [*cmd, "--workers", str(n + 1), "--out", str(tmp_path / "o")],
+                 f"--workers {n + 1}: allowed 1 to {n}")
     assert not (tmp_path / "o").exists()
 
 
