@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # tests/support.py: `from support import ...`
 
 
 # -- the end of the session: the same quick exit as the command line (cli/main.py console_main) --
@@ -152,3 +154,11 @@ def ok_summary():
     stand-ins instead of releases."""
     return {"schema": "storesep.release", "schema_version": 4, "verdict": "pass", "pass_nominal": True,
             "d_min_in": 5.0, "closest_part": "tank600", "collision": False, "bracketed": True}
+
+
+@pytest.fixture()
+def case(tmp_path):
+    """A copy of the SPICE case to damage (tests/support.py copy_spice)."""
+    from support import copy_spice
+
+    return copy_spice(tmp_path)

@@ -4,22 +4,13 @@ traceback, nothing written."""
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import pytest
 
 from orchestrator.cli.main import main
 
-ROOT = Path(__file__).resolve().parents[2]
-SPICE = ROOT / "cases" / "f16_spice"
 
-
-@pytest.fixture()
-def case(tmp_path):
-    dst = tmp_path / "case"
-    shutil.copytree(SPICE, dst, ignore=shutil.ignore_patterns("cts", "flight_test"))
-    return dst
 
 
 def _set(path: Path, key: str, value: str):

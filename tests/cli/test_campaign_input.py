@@ -10,21 +10,11 @@ import pytest
 
 from orchestrator.cli.main import main
 
-ROOT = Path(__file__).resolve().parents[2]
-SPICE = ROOT / "cases" / "f16_spice"
+from support import SPICE
+from support import refused_leaving_nothing as _refused
+
 CAMPAIGN = ["campaign", str(SPICE), "--env-mach", "0.95", "--env-altitude-ft", "8000", "--env-configurations", "tank",
             "--env-spans", "S0", "--t-end", "0.3", "--no-report", "--no-progress", "--serial"]
-
-
-def _refused(capsys, argv, out: Path, *expect):
-    rc = main([*argv, "--out", str(out)])
-    err = capsys.readouterr().err
-    assert rc == 2, err
-    assert "Traceback" not in err and err.startswith("error: ") and err.count("\n") == 1, err
-    for e in expect:
-        assert e in err, err
-    assert not out.exists(), sorted(out.rglob("*"))
-    assert not list(out.parent.glob(f".{out.name}*")), "a temporary beside the output folder"
 
 
 def _table1(tmp_path, row: str | None = None, text: bytes | None = None) -> Path:

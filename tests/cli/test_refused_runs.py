@@ -5,37 +5,15 @@ written."""
 from __future__ import annotations
 
 import shutil
-from pathlib import Path
 
 import pytest
 
 from orchestrator.cli.main import main
 
-ROOT = Path(__file__).resolve().parents[2]
-SPICE = ROOT / "cases" / "f16_spice"
+from support import ROOT, SPICE
+from support import edit as _edit
+from support import refused as _refused
 
-
-@pytest.fixture()
-def case(tmp_path):
-    dst = tmp_path / "case"
-    shutil.copytree(SPICE, dst, ignore=shutil.ignore_patterns("cts", "flight_test"))
-    return dst
-
-
-def _edit(path: Path, old: str, new: str):
-    text = path.read_text()
-    assert old in text, (old, path)
-    path.write_text(text.replace(old, new, 1))
-
-
-def _refused(capsys, argv, *expect, code=2):
-    rc = main(argv)
-    err = capsys.readouterr().err
-    assert rc == code, err
-    assert "Traceback" not in err
-    for e in expect:
-        assert e in err, err
-    return err
 
 
 def test_a_clear_distance_inside_the_stores_swing_is_refused(case, tmp_path, capsys, fmu_paths):

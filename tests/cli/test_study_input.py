@@ -4,29 +4,18 @@ whose releases could not be completed exits 3 and claims nothing it does not kno
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import pytest
 
 from orchestrator.cli.main import main
 
-ROOT = Path(__file__).resolve().parents[2]
-SPICE = ROOT / "cases" / "f16_spice"
+from support import SPICE
+from support import refused_leaving_nothing as _refused
+
 MONTECARLO = ["montecarlo", str(SPICE), "--samples", "8", "--sobol", "0", "--no-oat", "--t-end", "0.3", "--no-report",
               "--no-progress", "--serial"]
 BOUNDARY = ["boundary", str(SPICE), "--configuration", "tank", "--span", "S2", "--t-end", "0.3", "--no-report",
             "--no-progress", "--serial", "--max-points", "6", "--initial", "4", "--batch", "2"]
-
-
-def _refused(capsys, argv, out: Path, *expect):
-    rc = main([*argv, "--out", str(out)])
-    err = capsys.readouterr().err
-    assert rc == 2, err
-    assert "Traceback" not in err and err.startswith("error: ") and err.count("\n") == 1, err
-    for e in expect:
-        assert e in err, err
-    assert not out.exists(), sorted(out.rglob("*"))
-    assert not list(out.parent.glob(f".{out.name}*")), "a temporary beside the output folder"
 
 
 @pytest.mark.parametrize("extra, expect", [

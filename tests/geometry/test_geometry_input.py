@@ -3,7 +3,6 @@ or the STL file), the field and what is allowed, no traceback, nothing written."
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -12,21 +11,8 @@ import pytest
 from orchestrator.cli.main import main
 from orchestrator.geometry.stl import load_stl_part
 
-ROOT = Path(__file__).resolve().parents[2]
-SPICE = ROOT / "cases" / "f16_spice"
+from support import edit as _edit
 
-
-@pytest.fixture()
-def case(tmp_path):
-    dst = tmp_path / "case"
-    shutil.copytree(SPICE, dst, ignore=shutil.ignore_patterns("cts", "flight_test"))
-    return dst
-
-
-def _edit(path: Path, old: str, new: str):
-    text = path.read_text()
-    assert old in text, (old, path)
-    path.write_text(text.replace(old, new, 1))
 
 
 def _refused(capsys, case, tmp_path, *expect):
