@@ -201,6 +201,27 @@ def campaign_round(case: Path, base: Path, dask: bool) -> dict:
     return got
 
 
+def _print_round(k, got, rates, eff, phase_eff, bound, ceiling, w_start):
+    """One round's figures (and each run's rate added to ``rates``)."""
+    parts = []
+    for name, v in got.items():
+        if name in ("tables agree", "busy"):
+            continue
+        wall, n = v
+        rates.setdefault(name, []).append(n / wall)
+        parts.append(f"{name} {wall:.2f} s = {n / wall:.1f}/s")
+    print(f"round {k}: " + "; ".join(parts) + f"; parallel efficiency {eff:.2f}; tables agree: "
+          f"{got['tables agree']}", flush=True)
+    w1, w2 = got["960, 1 worker"][0], got["960, 2 workers"][0]
+    (b1, start1, tail1), (b2, start2, tail2) = got["busy"][1], got["busy"][2]
+    print(f"  960: inside releases, busiest worker {b1:.2f} s (1 worker), {b2:.2f} s (2 workers): "
+          f"efficiency of the releases {phase_eff:.2f}; outside them {w1 - b1:.2f} s and {w2 - b2:.2f} s "
+          f"(the first release started at {start1:.2f} and {start2:.2f} s, the command ended {tail1:.2f} and "
+          f"{tail2:.2f} s after the last one; the rest is the pool); with that outside time and the releases "
+          f"halved exactly the command could reach {bound:.2f}; 0.85 needs it under {0.15 * b1 / 0.7:.2f} s; "
+          f"with only the worker's own start ({w_start:.2f} s) outside them, {ceiling:.2f}", flush=True)
+
+
 AIMS = {"960, 2 workers": 250, "960, Dask 2 workers, fresh workers": 200, "960, Dask 2 workers, workers preloaded": 200,
         "240, 2 workers": 100}
 
@@ -247,21 +268,7 @@ def main(argv=None):
             bounds.append((w2 - b2 + b1) / (2 * (w2 - b2) + b1))
             # and with the worker's own start as the only serial time (no parent, no tables, no pool)
             ceilings.append((w_start + b1) / (2 * w_start + b1))
-            parts = []
-            for name, v in got.items():
-                if name in ("tables agree", "busy"):
-                    continue
-                wall, n = v
-                rates.setdefault(name, []).append(n / wall)
-                parts.append(f"{name} {wall:.2f} s = {n / wall:.1f}/s")
-            print(f"round {k}: " + "; ".join(parts) + f"; parallel efficiency {effs[-1]:.2f}; tables agree: "
-                  f"{got['tables agree']}", flush=True)
-            print(f"  960: inside releases, busiest worker {b1:.2f} s (1 worker), {b2:.2f} s (2 workers): "
-                  f"efficiency of the releases {phase_effs[-1]:.2f}; outside them {w1 - b1:.2f} s and {w2 - b2:.2f} s "
-                  f"(the first release started at {start1:.2f} and {start2:.2f} s, the command ended {tail1:.2f} and "
-                  f"{tail2:.2f} s after the last one; the rest is the pool); with that outside time and the releases halved exactly the "
-                  f"command could reach {bounds[-1]:.2f}; 0.85 needs it under {0.15 * b1 / 0.7:.2f} s; with only the "
-                  f"worker's own start ({w_start:.2f} s) outside them, {ceilings[-1]:.2f}", flush=True)
+            _print_round(k, got, rates, effs[-1], phase_effs[-1], bounds[-1], ceilings[-1], w_start)
         for name, v in rates.items():
             aim = f" (aim {AIMS[name]}: met in {sum(x >= AIMS[name] for x in v)} of {len(v)})" if name in AIMS else \
                 " (baseline)"
