@@ -31,6 +31,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator, model_validator
 
+from ..core.bounds import field_bounds
 from ..physics.aero_data import COEFFICIENTS
 
 AERO_DELTA_MAX = 5.0  # |aero delta| a condition allows (Condition.aero_deltas)
@@ -258,18 +259,8 @@ class CaseFile(_Strict):
 def condition_bounds(field: str) -> tuple[float, float, bool, bool]:
     """(low, high, low is excluded, high is excluded) of a numeric Condition field, from the schema
     itself: a command that checks a value before it builds a condition uses the same range."""
-    lo, hi, lo_open, hi_open = -math.inf, math.inf, False, False
-    for m in Condition.model_fields[field].metadata:
-        for attr, is_low, is_open in (("ge", True, False), ("gt", True, True), ("le", False, False),
-                                      ("lt", False, True)):
-            v = getattr(m, attr, None)
-            if v is None:
-                continue
-            if is_low:
-                lo, lo_open = float(v), is_open
-            else:
-                hi, hi_open = float(v), is_open
-    return lo, hi, lo_open, hi_open
+    lo, lo_open, hi, hi_open = field_bounds(Condition, field)
+    return (-math.inf if lo is None else lo), (math.inf if hi is None else hi), lo_open, hi_open
 
 
 def in_condition_bounds(field: str, value: float) -> bool:

@@ -35,6 +35,20 @@ def range_text(constraints) -> str:
     return " and ".join(t for t in (lo, hi) if t)
 
 
+def field_bounds(model, name: str) -> tuple[float | None, bool, float | None, bool]:
+    """(low, low excluded, high, high excluded) of a pydantic model's numeric field ``name``, from
+    its own constraints (None: no bound on that side): what a check made before a model is built
+    (a flag, an FMU parameter) allows, the same as the model."""
+    lo = hi = None
+    lo_open = hi_open = False
+    for c in model.model_fields[name].metadata:
+        if isinstance(c, (Gt, Ge)):
+            lo, lo_open = float(c.gt if isinstance(c, Gt) else c.ge), isinstance(c, Gt)
+        elif isinstance(c, (Lt, Le)):
+            hi, hi_open = float(c.lt if isinstance(c, Lt) else c.le), isinstance(c, Lt)
+    return lo, lo_open, hi, hi_open
+
+
 def _constraints_of(args) -> list:
     out = []
     for a in args:

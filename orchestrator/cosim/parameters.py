@@ -25,10 +25,10 @@ import weakref
 from dataclasses import dataclass
 
 import numpy as np
-from annotated_types import Ge, Gt, Le, Lt
 
 from ..case.loader import CaseError
 from ..case.schema import Condition, Ejector, Simulation, Store
+from ..core.bounds import field_bounds
 
 # The project's ejector records a piston's travel through a first-order lag of time constant
 # tau_travel (modelica/EjectorElasticWing.mo).  RK4 substeps much longer than it lose impulse
@@ -70,13 +70,8 @@ class Allowed:
 
 def _schema(model, name: str, section: str, what: str) -> Allowed:
     """The range case.toml allows for ``section.name`` (the pydantic field's bounds)."""
-    b: dict = {}
-    for m in model.model_fields[name].metadata:
-        if isinstance(m, (Gt, Ge)):
-            b.update(lo=float(m.gt if isinstance(m, Gt) else m.ge), lo_open=isinstance(m, Gt))
-        elif isinstance(m, (Lt, Le)):
-            b.update(hi=float(m.lt if isinstance(m, Lt) else m.le), hi_open=isinstance(m, Lt))
-    return Allowed(f"{what}, as case.toml's '{section}.{name}'", **b)
+    lo, lo_open, hi, hi_open = field_bounds(model, name)
+    return Allowed(f"{what}, as case.toml's '{section}.{name}'", lo=lo, lo_open=lo_open, hi=hi, hi_open=hi_open)
 
 
 def _positive(what: str) -> Allowed:
