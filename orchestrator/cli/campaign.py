@@ -259,24 +259,10 @@ def _check_criterion(value: float) -> float:
 
 
 def _check_json_path(path) -> Path:
-    """--json: a file that can be written, checked before anything is computed (a probe file is
-    made and removed in the nearest existing folder; nothing is left)."""
-    import tempfile
+    """--json: a file that can be written, checked before anything is computed (cli/outputs.py)."""
+    from .outputs import check_file_out
 
-    path = Path(path)
-    if path.is_dir():
-        raise InputError(f"--json {path}: is a folder; give the path of a file to write")
-    parent = path.parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise InputError(f"--json {path}: cannot be written ({parent} is not a folder)")
-    try:
-        with tempfile.TemporaryFile(dir=parent):
-            pass
-    except OSError as exc:
-        raise InputError(f"--json {path}: cannot be written ({parent}: {exc.strerror})") from None
-    return path
+    return check_file_out(path, "--json")
 
 
 def cmd_superpose(args) -> int:

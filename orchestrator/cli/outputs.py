@@ -43,15 +43,26 @@ def check_command_outputs(args) -> None:
         return
     if not str(out).strip():
         raise InputError("--out '': give a folder" if kind != "file" else "--out '': give a file")
-    path = Path(out).expanduser().absolute()
     if kind == "file":
-        if path.is_dir():
-            raise InputError(f"--out {out}: is a folder; give a file")
-    elif path.exists() and not path.is_dir():
+        check_file_out(out)
+        return
+    path = Path(out).expanduser().absolute()
+    if path.exists() and not path.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder; give a folder")
     if kind == "replaced":
         _refuse_replacing_inputs(args, out, path)
+    # a replaced folder is made beside it and renamed: its parent must take files
     _writable(out, path if kind == "into" and path.is_dir() else path.parent)
+
+
+def check_file_out(value, flag: str = "--out") -> Path:
+    """A file a command will write (``--out FILE``, superpose's ``--json``): not a folder, and
+    somewhere a file can be made (module docstring); its absolute path."""
+    path = Path(value).expanduser().absolute()
+    if path.is_dir():
+        raise InputError(f"{flag} {value}: is a folder; give a file")
+    _writable(value, path.parent, flag)
+    return path
 
 
 def max_workers() -> int:
@@ -88,13 +99,15 @@ def _input_paths(args):
                     break
 
 
-def _writable(out, folder: Path) -> None:
+def _writable(out, folder: Path, flag: str = "--out") -> None:
     """A temporary file made and removed in the first existing folder from ``folder`` up."""
     while not folder.exists():
         folder = folder.parent
+    if not folder.is_dir():
+        raise InputError(f"{flag} {out}: cannot be written ({folder} is not a folder)")
     try:
         fd, tmp = tempfile.mkstemp(prefix=".storesep-check-", dir=folder)
         os.close(fd)
         os.unlink(tmp)
     except OSError as exc:
-        raise InputError(f"--out {out}: cannot be written ({folder}: {exc.strerror or exc})") from None
+        raise InputError(f"{flag} {out}: cannot be written ({folder}: {exc.strerror or exc})") from None
