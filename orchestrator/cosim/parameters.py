@@ -180,6 +180,21 @@ def _verified(fmu) -> dict:
     return got
 
 
+def check_same_store_mass(store: dict, ejector: dict, sources: dict | None, overrides: dict, default: str) -> None:
+    """The store FMU's mass ``m`` and the ejector's ``m_store`` (the weight its rack carries in
+    carriage, N m g0) are one mass: an SSV or a tuned file that changes one of them alone would
+    release a store of one mass from a rack preloaded by another."""
+    m, m_rack = store.get("m"), ejector.get("m_store")
+    if m is None or m_rack is None or math.isclose(m, m_rack, rel_tol=1e-12, abs_tol=0.0):
+        return
+    named = [(sources or {}).get(role, {}).get(name) or (f"{role} override" if name in (overrides.get(role) or {})
+                                                         else None) for role, name in (("store", "m"),
+                                                                                       ("ejector", "m_store"))]
+    where = ", ".join(sorted({n for n in named if n})) or default
+    raise ParameterError(f"{where}: parameters 'store.m' = {m:g} kg and 'ejector.m_store' = {m_rack:g} kg: allowed "
+                         f"the same mass in both (the store released and the weight its rack carries); set both")
+
+
 def _check_store(params: dict, where, changed) -> None:
     """The rules that join several store values, when one of theirs is among ``changed``."""
     names = ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz")

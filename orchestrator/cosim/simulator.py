@@ -30,7 +30,7 @@ from ..physics.ejection import curve_parameters
 from .fmu import FMUInstance
 from .master import ejector_output_names, run_master
 from .observers import HISTORY_COLUMNS, BlowUpGuard, ClearanceObserver, HistoryRecorder
-from .parameters import MAX_SUBSTEP_PER_TAU, check_parameters
+from .parameters import MAX_SUBSTEP_PER_TAU, check_parameters, check_same_store_mass
 from .setup import (ReleaseSetup, StepPlan, StopRules, aero_model, apply_overrides, criterion_part_indices,
                     efficiency_notes, flight_condition, fmu_parameters, requested_efficiency)
 from .summary import release_inputs, summarize
@@ -219,6 +219,8 @@ class ReleaseSimulator:
             # is blamed on the override, what the case gave on the case file
             named = {k: f"{inst.path.name} override" for k in over or {}}
             check_parameters(role, par, inst, {**named, **(sources or {}).get(role, {})}, str(case.file))
+        check_same_store_mass(store_par, ej_par, sources, {"store": store_overrides, "ejector": ejector_overrides},
+                              str(case.file))
         clear = self.clearance_model(cond)
         check_clear_distance(case, cond, self._swing_radius(cond))
         if aero_data is None:  # the files' paths as the tables carry them (str of case.aero_files)

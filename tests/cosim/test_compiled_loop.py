@@ -81,7 +81,8 @@ def test_a_blow_up_fails_both_loops_at_the_same_sample(monkeypatch):
     blow-up guard refuses the same sample in both loops, with the same reason."""
     case = load_case(CASE)
     with ReleaseSimulator(case) as sim:
-        fast, slow = _both(sim, monkeypatch, case.condition(), store_overrides={"m": 1e-6})
+        fast, slow = _both(sim, monkeypatch, case.condition(), store_overrides={"m": 1e-6},
+                           ejector_overrides={"m_store": 1e-6})  # one mass in both FMUs (cosim/parameters.py)
     assert fast.summary.status == slow.summary.status == "failed"
     assert fast.summary.reason == slow.summary.reason and "blow-up" in fast.summary.reason
     assert fast.summary.n_steps == slow.summary.n_steps and fast.summary.t_final_s == slow.summary.t_final_s

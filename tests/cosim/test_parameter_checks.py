@@ -70,3 +70,19 @@ def test_valid_values_from_a_parameter_set_still_run(tmp_path, capsys, fmu_paths
     ssv.write_text(parameter_set_xml("ok", {"Iyy": 1071.0, "Ixy": 1.0}))
     assert main(["run", str(SPICE), "--ssv", f"store={ssv}", "--t-end", "0.3", "--out", str(tmp_path / "o"),
                  "--no-report"]) in (0, 4)
+
+
+def test_a_store_mass_changed_in_one_fmu_only_is_refused(tmp_path, capsys, fmu_paths):
+    """The store FMU's m and the ejector's m_store (the weight its rack carries) are one mass: a
+    set that changes one alone released a store of one mass from a rack preloaded by another."""
+    ssv = tmp_path / "heavy.ssv"
+    ssv.write_text(parameter_set_xml("heavy", {"m": 1200.0}))
+    out = tmp_path / "out"
+    _refused(capsys, ["run", str(SPICE), "--ssv", f"store={ssv}", "--t-end", "0.3", "--out", str(out),
+                      "--no-report"], f"{ssv}: parameters 'store.m' = 1200 kg and 'ejector.m_store'",
+             "the same mass in both")
+    both = tmp_path / "rack.ssv"
+    both.write_text(parameter_set_xml("rack", {"m_store": 1200.0}))
+    assert main(["run", str(SPICE), "--ssv", f"store={ssv}", "--ssv", f"ejector={both}", "--t-end", "0.3",
+                 "--out", str(out), "--no-report", "-qq"]) in (0, 1, 4)
+    assert out.is_dir()  # both changed: the release runs

@@ -150,17 +150,22 @@ def test_run_with_a_parameter_set_applies_and_records_it(exported, tmp_path, fmu
     heavy.write_text(store_ssv.replace(f'value="{m!r}"', f'value="{1.3 * m!r}"', 1))
     both = tmp_path / "system_set.ssv"
     both.write_text(parameter_set_xml("mass", {"store.m": 1.3 * m, "ejector.m_store": 1.3 * m}))
+    rack = tmp_path / "heavy_rack.ssv"  # the store's mass is also the weight its rack carries
+    rack.write_text(parameter_set_xml("rack", {"m_store": 1.3 * m}))
     runs = {}
-    for label, extra in (("nominal", []), ("heavy", ["--ssv", f"store={heavy}"]), ("both", ["--ssv", str(both)])):
+    for label, extra in (("nominal", []), ("heavy", ["--ssv", f"store={heavy}", "--ssv", f"ejector={rack}"]),
+                         ("both", ["--ssv", str(both)])):
         out = tmp_path / label
         assert main(["run", str(CASE), "--out", str(out), "--no-report", *extra]) in (0, 1)
         runs[label] = json.loads((out / "summary.json").read_text())
     applied = runs["heavy"]["inputs"]["parameter_sets"]
-    assert len(applied) == 1 and applied[0]["values"]["store.m"] == 1.3 * m
+    assert len(applied) == 2 and applied[0]["values"]["store.m"] == 1.3 * m
     assert len(applied[0]["values"]) == len(re.findall("<ssv:Parameter ", store_ssv))
     assert runs["both"]["inputs"]["parameter_sets"][0]["values"] == {"store.m": 1.3 * m, "ejector.m_store": 1.3 * m}
     assert runs["nominal"]["inputs"]["parameter_sets"] == [] and runs["nominal"]["inputs"]["system"] is None
-    assert runs["heavy"]["d_min_in"] != runs["nominal"]["d_min_in"] != runs["both"]["d_min_in"]
+    assert runs["heavy"]["d_min_in"] == runs["both"]["d_min_in"] != runs["nominal"]["d_min_in"]
+    # the store's mass alone, its rack left at the case's: refused (cosim/parameters.py)
+    assert main(["run", str(CASE), "--out", str(tmp_path / "alone"), "--no-report", "--ssv", f"store={heavy}"]) == 2
 
 
 @pytest.mark.parametrize("content, needle", [
