@@ -45,12 +45,19 @@ def _toml_value(v) -> str:
     return json.dumps(str(v))
 
 
+def rack_mass(store: dict, ejector: dict) -> dict:
+    """{"m_store": m} when a tuned store mass ``m`` has no rack weight of its own: a tuned mass is
+    the store's one mass, which the ejector's rack carries too (cosim/parameters.py refuses two)."""
+    return {"m_store": store["m"]} if "m" in store and "m_store" not in ejector else {}
+
+
 def write_tuned_params(path, result) -> Path:  # result: a tuning.TuningResult (duck-typed: no import cycle)
     """The tuned values as a parameter file for ``run-tuned --params`` (format: module docstring)."""
     tables = {"aero_deltas": {}, "condition": {}, "store_overrides": {}, "ejector_overrides": {}}
     for p, v in zip(result.parameters, result.x):
         tab = {"aero": "aero_deltas", "condition": "condition", "store": "store_overrides", "ejector": "ejector_overrides"}[p.kind]
         tables[tab][p.key] = float(v)
+    tables["ejector_overrides"].update(rack_mass(tables["store_overrides"], tables["ejector_overrides"]))
     lines = [
         "# Tuned parameters from a flight-test fit (orchestrator/studies/tuning.py).",
         f"# case: {result.case.folder}",
@@ -146,6 +153,7 @@ def apply_params(case: Case, cond: Condition, params: TunedParams) -> tuple[Cond
         deltas[k] = deltas.get(k, 0.0) + v
     data["aero_deltas"] = deltas
     try:
-        return validate_condition(case, data, "condition with tuned parameters"), dict(params.store_overrides), dict(params.ejector_overrides)
+        ej = {**params.ejector_overrides, **rack_mass(params.store_overrides, params.ejector_overrides)}
+        return validate_condition(case, data, "condition with tuned parameters"), dict(params.store_overrides), ej
     except CaseError as err:
         raise TuningError(f"{params.path}: {err}") from None

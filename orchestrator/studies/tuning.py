@@ -75,7 +75,7 @@ from .cts import simulated_duration
 from .progress import progress_bar
 from .provenance import stamp, study_provenance
 from .tuned_params import (TUNABLE_CONDITION, TunedParams, TuningError, apply_params, load_params,  # noqa: F401
-                           write_tuned_params)
+                           rack_mass, write_tuned_params)
 from .trajectory_files import (TRAJECTORY_CHANNELS, channel_difference, history_on_grid, read_trajectory_csv,
                                sample_trajectory, write_trajectory_csv)
 
@@ -297,6 +297,7 @@ def split_values(case: Case, cond: Condition, params: list[TunedParameter], x) -
         else:
             ej[p.key] = v
     data["aero_deltas"] = deltas
+    ej.update(rack_mass(store, ej))  # one store mass: the rack carries the tuned one too
     return validate_condition(case, data, "tuned condition"), store, ej
 
 

@@ -200,3 +200,20 @@ def test_bad_parameter_file(spice, tmp_path):
     f.write_text("[ejector_override]\nforce_scale = 1.1\n")
     with pytest.raises(tuning.TuningError, match=r"p\.toml: unknown table\(s\) \['ejector_override'\]"):
         tuning.load_params(f)
+
+
+def test_a_tuned_store_mass_is_the_racks_too(spice, tmp_path):
+    """The store FMU's m and the ejector's m_store are one mass (cosim/parameters.py refuses two):
+    a tuning of store:m gives both FMUs the trial mass, and a tuned file with m alone runs with
+    its rack carrying that mass (an SSV that changes one of them alone is refused)."""
+    case, sim = spice
+    spec = tuning.ParameterSpec(name="store:m", bounds=[1000.0, 1100.0])
+    params = tuning.resolve_parameters([spec], case, sim, case.condition())
+    cond, so, eo = tuning.split_values(case, case.condition(), params, [1080.0])
+    assert so == {"m": 1080.0} and eo == {"m_store": 1080.0}
+    f = tmp_path / "p.toml"
+    f.write_text("[store_overrides]\nm = 1080.0\n")
+    cond, so, eo = tuning.apply_params(case, case.condition(), tuning.load_params(f))
+    assert so == {"m": 1080.0} and eo == {"m_store": 1080.0}
+    res = sim.run(cond, record=False, store_overrides=so, ejector_overrides=eo, simulation={"t_end_s": 0.3})
+    assert res.summary.status == "ok"
