@@ -25,7 +25,7 @@ from pathlib import Path
 
 from typing import TYPE_CHECKING
 
-from ..core.files import canonical_json
+from ..core.files import canonical_json, json_safe
 
 if TYPE_CHECKING:
     from ..case.loader import Case
@@ -169,7 +169,7 @@ def make_task(case, fingerprint: str, stage: str, label: str, point: str, data: 
 
     try:
         cond = validate_condition(case, data, source=f"{stage} {point} {label}").model_dump()
-    except Exception:
-        cond = json.loads(canonical_json(data))
+    except Exception:  # kept as given, made plain JSON (a NaN is null): the run records why it failed
+        cond = json.loads(canonical_json(json_safe(data)))
     rid = run_identifier(case.name, fingerprint, case.spec.simulation.model_dump(), stage, cond)
     return Task(rid, stage, label, point, cond, dict(meta or {}), seq, fingerprint)

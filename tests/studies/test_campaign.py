@@ -1177,3 +1177,16 @@ def test_workers_die_with_a_killed_campaign_and_leave_no_extraction_folders(smal
     left = [p for p in Path(tempfile.gettempdir()).glob("storesep_fmu_*")
             if any(f"_{w}-" in p.name for w in workers) or f"_{proc.pid}-" in p.name]
     assert not left, left
+
+
+def test_a_task_of_a_nan_condition_is_made_and_its_release_fails_with_the_reason(small_case):
+    """A library caller's NaN Mach was a JSON ValueError out of make_task; the task is kept (the
+    NaN as null, its identifier canonical) and its release is recorded as failed, with why."""
+    from orchestrator.studies.tasks import make_task
+
+    case = load_case(small_case)
+    task = make_task(case, case_fingerprint(case), "envelope", "x", "p",
+                     {**case.spec.nominal.model_dump(), "mach": math.nan})
+    assert task.condition["mach"] is None and len(task.run_id) == 64
+    rec = execute_task(CaseRef.make(small_case), task.payload())
+    assert rec["status"] == "failed" and "mach" in rec["reason"]
