@@ -125,12 +125,19 @@ def read_table2(path):
     return df
 
 
+_MISSING = ("", "nan", "na", "null", "none")  # how a run without d_min may be written
+
+
 def _check_finite(df, source: str) -> None:
-    """An infinite d_min_in is no distance (a missing one is written as an empty cell)."""
-    d = pd.to_numeric(df["d_min_in"], errors="coerce").to_numpy(dtype=float)
-    for i in np.flatnonzero(np.isinf(d)):
+    """An infinite d_min_in is no distance, nor is text (a missing one is an empty cell or NaN):
+    from a CSV (read_table2) or a DataFrame a caller built alike."""
+    raw = df["d_min_in"]
+    d = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
+    text = np.array([isinstance(v, str) and v.strip().lower() not in _MISSING for v in raw]) & np.isnan(d)
+    for i in np.flatnonzero(np.isinf(d) | text):
+        shown = d[i] if np.isinf(d[i]) else repr(raw.iloc[i])
         raise CaseError(f"{source}: data row {i + 1} ({df['parameter'].iloc[i]}, {df['tested_value'].iloc[i]}), "
-                        f"column 'd_min_in': {d[i]}: allowed a finite number of inches, or empty for a run "
+                        f"column 'd_min_in': {shown}: allowed a finite number of inches, or empty for a run "
                         f"without d_min")
 
 

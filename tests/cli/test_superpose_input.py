@@ -72,3 +72,25 @@ def test_a_json_path_that_cannot_be_written_is_refused_before_computing(tmp_path
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"] and f.read_text() == "x"
     out = tmp_path / "new" / "r.json"
     assert main(["superpose", str(PAPER), "--json", str(out)]) == 0 and out.is_file()
+
+
+def test_a_dataframe_with_text_or_inf_in_d_min_is_refused_like_the_csv():
+    """superpose() called with a DataFrame read text in d_min_in as a run without d_min (the CSV
+    path refused it); NaN and None stay runs without d_min."""
+    import math
+
+    from orchestrator.case.loader import CaseError
+    from orchestrator.studies.superposition import read_table2, superpose
+
+    t2 = read_table2(PAPER)
+    for bad in ("abc", math.inf):
+        df = t2.copy()
+        df["d_min_in"] = df["d_min_in"].astype(object)
+        df.loc[df.index[1], "d_min_in"] = bad
+        with pytest.raises(CaseError, match="column 'd_min_in'"):
+            superpose(df)
+    for missing in (math.nan, None, ""):
+        df = t2.copy()
+        df["d_min_in"] = df["d_min_in"].astype(object)
+        df.loc[df.index[1], "d_min_in"] = missing
+        assert superpose(df)["verdict"] == "incomplete"
