@@ -71,11 +71,13 @@ def domain_bounds(case, mach_range=None, altitude_range=None, base: dict | None 
             raise CaseError(f"{name}: LOW must be below HIGH, got {lo} {hi}")
     if altitude_range and not all(in_condition_bounds("altitude_ft", v) for v in h):
         raise CaseError(f"--altitude-range {h[0]:g} {h[1]:g}: allowed within {bounds_text('altitude_ft')} ft")
-    if mach_range and base is not None:
+    if base is not None:  # a given range, or the [envelope]'s: the releases must be able to run
         data = case.aero_data(validate_condition(case, base, source="base condition"))
         lo, hi = data.mach_range
         if not lo <= m[0] < m[1] <= hi:
-            raise CaseError(f"--mach-range {m[0]:g} {m[1]:g}: allowed within the aerodynamic data [{lo:g}, {hi:g}] "
+            given = f"--mach-range {m[0]:g} {m[1]:g}" if mach_range else \
+                f"{case.file}: field 'envelope.mach' (the domain without --mach-range): {m[0]:g} to {m[1]:g}"
+            raise CaseError(f"{given}: allowed within the aerodynamic data [{lo:g}, {hi:g}] "
                             f"({Path(data.carriage_source).name}, {Path(data.freestream_source).name})")
     return np.array([m, h], dtype=float)
 

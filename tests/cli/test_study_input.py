@@ -9,7 +9,7 @@ import pytest
 
 from orchestrator.cli.main import main
 
-from support import SPICE
+from support import SPICE, edit
 from support import refused_leaving_nothing as _refused
 
 MONTECARLO = ["montecarlo", str(SPICE), "--samples", "8", "--sobol", "0", "--no-oat", "--t-end", "0.3", "--no-report",
@@ -88,3 +88,11 @@ def test_a_boundary_whose_releases_failed_exits_3_and_is_not_converged(tmp_path,
     m = json.loads((out / "boundary.json").read_text())
     assert m["converged"] is False and "could not be completed" in m["stop_reason"]
     assert sum(m["releases_not_completed"].values()) == m["n_releases"] > 0
+
+
+def test_a_boundary_domain_from_an_envelope_outside_the_aero_data_is_refused(case, tmp_path, capsys):
+    """Without --mach-range the domain is the case's [envelope]: checked against the aerodynamic
+    data as a given range is (an envelope to Mach 1.5 made a study of failed releases)."""
+    edit(case / "case.toml", "mach = [0.8, 0.9, 0.95]", "mach = [0.8, 0.9, 1.5]")
+    _refused(capsys, [BOUNDARY[0], str(case), *BOUNDARY[2:]], tmp_path / "b", "field 'envelope.mach'",
+             "allowed within the aerodynamic data [0.6, 1.2]")
