@@ -153,21 +153,21 @@ def check_parameters(role: str, params: dict, fmu, sources: dict | None = None, 
         for a in allowed:
             if not a.admits(v):
                 raise ParameterError(f"{where(name)}: parameter '{role}.{name}': {v:g}: allowed {a.text()} ({a.what})")
-    changed = {name for name, _ in new}
     if role == "store":
-        _check_store(params, where, changed)
-    elif changed & {"fmu_max_substep", "tau_travel"}:
-        _check_ejector_substep(params, fmu, where)
+        _check_store(params, where, known["joint"])
+    else:
+        _check_ejector_substep(params, fmu, where, known["joint"])
     if len(known["values"]) > 100_000 or len(known["sets"]) > 10_000:  # a long study: start again
-        known["values"].clear()
-        known["sets"].clear()
+        for kept in ("values", "sets", "joint"):
+            known[kept].clear()
     known["values"].update(new)
     known["sets"].add(whole)
 
 
-# Per FMU instance: its variables by name, the whole parameter sets that passed every rule and
-# their (name, value) pairs (a new set is checked for its new values only; a rule that joins
-# several values, the inertia tensor or the substep against tau_travel, when one of them is new).
+# Per FMU instance: its variables by name, the whole parameter sets that passed every rule, their
+# (name, value) pairs (a new set is checked for its new values only) and the value tuples that
+# passed a rule joining several (the inertia tensor, the piston points, the substep against
+# tau_travel: checked again for any new combination, even of values each seen before).
 # 134 us per FMU and release before, ~10 after.
 _VERIFIED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
@@ -176,7 +176,7 @@ def _verified(fmu) -> dict:
     got = _VERIFIED.get(fmu)
     if got is None:
         got = _VERIFIED[fmu] = {"variables": {v.name: v for v in fmu.md.modelVariables}, "values": set(),
-                                "sets": set()}
+                                "sets": set(), "joint": set()}
     return got
 
 
@@ -195,11 +195,12 @@ def check_same_store_mass(store: dict, ejector: dict, sources: dict | None, over
                          f"the same mass in both (the store released and the weight its rack carries); set both")
 
 
-def _check_store(params: dict, where, changed) -> None:
-    """The rules that join several store values, when one of theirs is among ``changed``."""
+def _check_store(params: dict, where, joint: set) -> None:
+    """The rules that join several store values, for a combination not in ``joint`` (which gets it)."""
     names = ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz")
-    if all(n in params for n in names[:3]) and changed.intersection(names):
-        Ixx, Iyy, Izz, Ixy, Ixz, Iyz = (params.get(n, 0.0) for n in names)
+    inertia = ("inertia", *(params.get(n, 0.0) for n in names))
+    if all(n in params for n in names[:3]) and inertia not in joint:
+        Ixx, Iyy, Izz, Ixy, Ixz, Iyz = inertia[1:]
         J = np.array([[Ixx, -Ixy, -Ixz], [-Ixy, Iyy, -Iyz], [-Ixz, -Iyz, Izz]])
         ev = np.linalg.eigvalsh(J)
         if ev.min() <= 0:
@@ -207,20 +208,23 @@ def _check_store(params: dict, where, changed) -> None:
             raise ParameterError(f"{where(*names)}: parameters 'store.Ixx' ... 'store.Iyz' ({given} kg m2): the "
                                  f"inertia tensor must be positive definite, its eigenvalues are "
                                  f"{ev.round(3).tolist()}; allowed: every eigenvalue > 0 (e.g. Ixy^2 < Ixx Iyy)")
-    if "xp_fwd" in params and "xp_aft" in params and changed & {"xp_fwd", "xp_aft"} and \
-            params["xp_fwd"] <= params["xp_aft"]:
+        joint.add(inertia)
+    if "xp_fwd" in params and "xp_aft" in params and params["xp_fwd"] <= params["xp_aft"]:
         raise ParameterError(f"{where('xp_fwd', 'xp_aft')}: parameters 'store.xp_fwd' = {params['xp_fwd']:g} m, "
                              f"'store.xp_aft' = {params['xp_aft']:g} m: allowed xp_fwd > xp_aft (the forward "
                              f"piston point forward of the aft one, as case.toml's 'store.piston_fwd_x_m')")
 
 
-def _check_ejector_substep(params: dict, fmu, where) -> None:
+def _check_ejector_substep(params: dict, fmu, where, joint: set) -> None:
     tau = params.get("tau_travel", fmu.start.get("tau_travel"))
     sub = params.get("fmu_max_substep")
+    if ("substep", sub, tau) in joint:
+        return
     if tau and sub is not None and sub > MAX_SUBSTEP_PER_TAU * tau:
         raise ParameterError(f"{where('fmu_max_substep', 'tau_travel')}: parameter 'ejector.fmu_max_substep': "
                              f"{sub:g} s: allowed up to {MAX_SUBSTEP_PER_TAU:g} x tau_travel = "
                              f"{MAX_SUBSTEP_PER_TAU * tau:g} s (the ejector would lose impulse without a word)")
+    joint.add(("substep", sub, tau))
 
 
 def tuning_range(role: str, name: str, lo: float, hi: float) -> tuple[float, bool, float, bool, str]:

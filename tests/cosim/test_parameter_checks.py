@@ -86,3 +86,22 @@ def test_a_store_mass_changed_in_one_fmu_only_is_refused(tmp_path, capsys, fmu_p
     assert main(["run", str(SPICE), "--ssv", f"store={ssv}", "--ssv", f"ejector={both}", "--t-end", "0.3",
                  "--out", str(out), "--no-report", "-qq"]) in (0, 1, 4)
     assert out.is_dir()  # both changed: the release runs
+
+
+def test_a_new_combination_of_values_each_seen_before_is_checked_again():
+    """The checks remember what passed, per FMU instance: a non-positive-definite inertia tensor
+    made of an Ixx of one passed set and an Ixy of another must still be refused."""
+    from types import SimpleNamespace
+
+    from orchestrator.cosim.parameters import ParameterError, check_parameters
+
+    class Fmu:  # an FMUInstance's modelDescription and start values, nothing declared
+        md = SimpleNamespace(modelVariables=[])
+        start: dict = {}
+
+    fmu = Fmu()
+    base = {"m": 1050.0, "Iyy": 1020.0, "Izz": 1020.0, "Ixz": 0.0, "Iyz": 0.0}
+    check_parameters("store", {**base, "Ixx": 36.0, "Ixy": 100.0}, fmu, default="a")   # 36 x 1020 > 100^2
+    check_parameters("store", {**base, "Ixx": 1.0, "Ixy": 0.0}, fmu, default="b")
+    with pytest.raises(ParameterError, match="positive definite"):
+        check_parameters("store", {**base, "Ixx": 1.0, "Ixy": 100.0}, fmu, default="c")  # 1 x 1020 < 100^2
