@@ -89,6 +89,7 @@ class ReleaseSimulator:
             self.store.close()
             raise
         self._clearance_cache: dict = {}
+        self._swing_cache: dict = {}  # the store's swing radius, m, per geometry key (_swing_radius)
         self._wing_cache: dict = {}
         self._rigid_impulse: dict = {}
         c = case.ejector_curve
@@ -131,11 +132,11 @@ class ReleaseSimulator:
     def _swing_radius(self, cond: Condition) -> float:
         """The largest distance from the store's CG to a point of the store (its pieces in b, whose
         origin is the CG), m: how far a rotation alone can bring the store back toward a part."""
-        key = ("swing", cond.configuration, cond.span, cond.canards, cond.wing)
-        if key not in self._clearance_cache:
+        key = (cond.configuration, cond.span, cond.canards, cond.wing)
+        if key not in self._swing_cache:
             pieces = self.geometry(cond)[0]
-            self._clearance_cache[key] = max(float(np.linalg.norm(p.vertices, axis=1).max()) for p in pieces)
-        return self._clearance_cache[key]
+            self._swing_cache[key] = max(float(np.linalg.norm(p.vertices, axis=1).max()) for p in pieces)
+        return self._swing_cache[key]
 
     def wing_parameters(self, efficiency: float, N: float) -> dict:
         """The ejector's wing parameters for an ejection efficiency at a load factor (physics/ejection.py)."""
